@@ -1,0 +1,26 @@
+"""The one error type for bad input: it names the file and the field at fault."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import ValidationError
+
+
+class InputError(ValueError):
+    """Invalid input, reported as one line: ``<file>: <field>: <what is wrong>``."""
+
+    def __init__(self, file: str | Path, field: str, message: str) -> None:
+        self.file = str(file)
+        self.field = field
+        self.message = message
+        super().__init__(f"{self.file}: {field}: {message}")
+
+    @classmethod
+    def from_validation(cls, file: str | Path, error: ValidationError, prefix: str = "") -> InputError:
+        """Turn pydantic's first error into one line naming the field's dotted path."""
+        first = error.errors()[0]
+        loc = ".".join(str(part) for part in first["loc"])
+        field = ".".join(p for p in (prefix, loc) if p) or "<root>"
+        msg = first["msg"].removeprefix("Value error, ")
+        return cls(file, field, msg)

@@ -1,0 +1,22 @@
+"""The manifest of a handheld session folder (DESIGN.md §4.1, ``session.json``)."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from schemas.camera import Intrinsics
+
+
+class SessionManifest(BaseModel):
+    """``session.json``: what was recorded, with which depth camera, at what depth scale."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    session_id: str = Field(min_length=1, pattern=r"^[A-Za-z0-9._-]+$")
+    created_at: datetime
+    task: str = Field(min_length=1)
+    intrinsics: Intrinsics
+    depth_scale: float = Field(gt=0, allow_inf_nan=False, description="metres per depth unit")
+    notes: str | None = None
