@@ -1,0 +1,158 @@
+"""Episode ⇄ Arrow tables in the column contract of DESIGN.md §6.
+
+Per-frame arrays become columns of ``frames.lance``; ``Episode.extras`` arrays of shape (T, ...) become
+extra fixed-size-list columns named by their key. The episode's metadata becomes one row of
+``episodes.lance`` (its full ``EpisodeMeta`` JSON kept in ``meta_json``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+
+from schemas.episode import Episode, EpisodeMeta
+
+LINEAGE_COLUMNS = ("source_episode_id", "placement_id", "perturbation_id", "generated", "vao")
+OPTIONAL_FIXED = ("point_cloud_cam", "ee_pose", "cam_pose")
+
+
+def _fixed(array: np.ndarray | None, T: int, width: int) -> pa.Array:
+    """(T, ...) float32 → fixed_size_list<float32>[width]; None → a null column."""
+    typ = pa.list_(pa.float32(), width)
+    if array is None:
+        return pa.nulls(T, typ)
+    flat = np.ascontiguousarray(array, dtype=np.float32).reshape(-1)
+    return pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float32()), width)
+
+
+def _ragged(array: np.ndarray) -> pa.Array:
+    """(T, D) float32 → list<float32> (D may differ between sources)."""
+    T, D = array.shape
+    offsets = pa.array(np.arange(0, (T + 1) * D, D, dtype=np.int32))
+    return pa.ListArray.from_arrays(offsets, pa.array(array.reshape(-1), pa.float32()))
+
+
+def frames_table(episode: Episode) -> pa.Table:
+    """One row per frame of ``episode``."""
+    T, N = episode.length, episode.num_points
+    lin = episode.meta.lineage
+    cols: dict[str, pa.Array] = {
+        "episode_id": pa.array([episode.meta.episode_id] * T, pa.string()),
+        "frame": pa.array(np.arange(T, dtype=np.int32)),
+        "point_cloud": _fixed(episode.point_cloud, T, N * 6),
+        "point_count": pa.array(episode.point_count, pa.int32()),
+        "point_cloud_cam": _fixed(episode.point_cloud_cam, T, N * 6),
+        "agent_pos": _ragged(episode.agent_pos),
+        "action": _ragged(episode.action),
+        "ee_pose": _fixed(episode.ee_pose, T, 7),
+        "cam_pose": _fixed(episode.cam_pose, T, 7),
+        "gripper": pa.array(episode.gripper, pa.float32())
+        if episode.gripper is not None
+        else pa.nulls(T, pa.float32()),
+        "timestamp_s": pa.array(episode.timestamp_s, pa.float64())
+        if episode.timestamp_s is not None
+        else pa.nulls(T, pa.float64()),
+        "source_episode_id": pa.array([lin.source_episode_id] * T, pa.string()),
+        "placement_id": pa.array([lin.placement_id] * T, pa.int32()),
+        "perturbation_id": pa.array([lin.perturbation_id] * T, pa.int32()),
+        "generated": pa.array([lin.generated] * T, pa.bool_()),
+        "vao": pa.array([lin.vao] * T, pa.bool_()),
+    }
+    for key, value in sorted(episode.extras.items()):
+        if key in cols:
+            raise ValueError(f"Episode.extras[{key!r}] would overwrite a contract column")
+        if value.shape[0] != T:
+            raise ValueError(f"Episode.extras[{key!r}] has {value.shape[0]} frames, expected {T}")
+        cols[key] = _fixed(value, T, int(np.prod(value.shape[1:])))
+    return pa.table(cols)
+
+
+def episode_row(episode: Episode, flow_run_id: str | None, frames_version: int, content_hash: str) -> dict:
+    """The ``episodes.lance`` row of ``episode``."""
+    m, lin = episode.meta, episode.meta.lineage
+    return {
+        "episode_id": m.episode_id,
+        "length": episode.length,
+        "num_points": episode.num_points,
+        "task": m.task,
+        "embodiment": m.embodiment,
+        "source": m.source,
+        "source_episode_id": lin.source_episode_id,
+        "placement_id": lin.placement_id,
+        "perturbation_id": lin.perturbation_id,
+        "generated": lin.generated,
+        "vao": lin.vao,
+        "spec_hash": m.spec_hash,
+        "flow_run_id": flow_run_id,
+        "success": m.success,
+        "frames_version": frames_version,
+        "meta_json": m.model_dump_json(),
+        "content_hash": content_hash,
+    }
+
+
+EPISODES_SCHEMA = pa.schema(
+    [
+        ("episode_id", pa.string()),
+        ("length", pa.int32()),
+        ("num_points", pa.int32()),
+        ("task", pa.string()),
+        ("embodiment", pa.string()),
+        ("source", pa.string()),
+        ("source_episode_id", pa.string()),
+        ("placement_id", pa.int32()),
+        ("perturbation_id", pa.int32()),
+        ("generated", pa.bool_()),
+        ("vao", pa.bool_()),
+        ("spec_hash", pa.string()),
+        ("flow_run_id", pa.string()),
+        ("success", pa.bool_()),
+        ("frames_version", pa.int64()),
+        ("meta_json", pa.string()),
+        ("content_hash", pa.string()),
+    ]
+)
+
+
+def _unfixed(column: pa.ChunkedArray, shape: tuple[int, ...]) -> np.ndarray | None:
+    if column.null_count == len(column):
+        return None
+    flat = column.combine_chunks().flatten().to_numpy(zero_copy_only=False)
+    return flat.astype(np.float32, copy=False).reshape(len(column), *shape)
+
+
+def _unragged(column: pa.ChunkedArray) -> np.ndarray:
+    arr = column.combine_chunks()
+    flat = arr.flatten().to_numpy(zero_copy_only=False).astype(np.float32, copy=False)
+    return flat.reshape(len(arr), -1)
+
+
+def episode_from_tables(meta_json: str, frames: pa.Table) -> Episode:
+    """Rebuild an Episode from its ``meta_json`` and its frame rows (any order)."""
+    meta = EpisodeMeta.model_validate_json(meta_json)
+    frames = frames.sort_by("frame")
+    T = frames.num_rows
+    N = frames.schema.field("point_cloud").type.list_size // 6
+    contract = {"episode_id", "frame", "point_count", "agent_pos", "action", "gripper", "timestamp_s"}
+    contract |= {"point_cloud", *OPTIONAL_FIXED, *LINEAGE_COLUMNS}
+    extras = {}
+    for name in frames.column_names:
+        if name not in contract:
+            width = frames.schema.field(name).type.list_size
+            value = _unfixed(frames[name], (width,))
+            if value is not None:
+                extras[name] = value.reshape(T, -1, 6) if width % 6 == 0 and width // 6 == N else value
+    gripper, stamps = frames["gripper"], frames["timestamp_s"]
+    return Episode(
+        meta=meta,
+        point_cloud=_unfixed(frames["point_cloud"], (N, 6)),
+        point_count=frames["point_count"].to_numpy().astype(np.int32),
+        point_cloud_cam=_unfixed(frames["point_cloud_cam"], (N, 6)),
+        agent_pos=_unragged(frames["agent_pos"]),
+        action=_unragged(frames["action"]),
+        ee_pose=_unfixed(frames["ee_pose"], (7,)),
+        cam_pose=_unfixed(frames["cam_pose"], (7,)),
+        gripper=None if gripper.null_count == T else gripper.to_numpy().astype(np.float32),
+        timestamp_s=None if stamps.null_count == T else stamps.to_numpy().astype(np.float64),
+        extras=extras,
+    )

@@ -1,0 +1,91 @@
+"""Versions, tags, lineage, diffs and restores of a dataset (its frames table is the version clock)."""
+
+from __future__ import annotations
+
+import dataclasses
+from datetime import datetime
+
+from storage.location import EPISODES, FRAMES, table_uri
+from storage.read import DatasetRef, _dataset, open_episodes
+from storage.write import LINEAGE_PREFIX
+
+
+@dataclasses.dataclass(frozen=True)
+class VersionInfo:
+    """One version of ``frames.lance``: when, how many rows, its tags and the lineage of its commit."""
+
+    version: int
+    timestamp: datetime
+    frame_rows: int
+    tags: tuple[str, ...]
+    lineage: dict[str, str]
+
+
+def list_versions(uri: str) -> list[VersionInfo]:
+    ds = _dataset(table_uri(uri, FRAMES), None)
+    by_version: dict[int, list[str]] = {}
+    for name, info in ds.tags.list().items():
+        by_version.setdefault(info["version"], []).append(name)
+    out = []
+    for info in ds.versions():
+        v = info["version"]
+        txn = ds.read_transaction(v)
+        props = (txn.transaction_properties or {}) if txn else {}
+        lineage = {
+            k.removeprefix(LINEAGE_PREFIX): val for k, val in props.items() if k.startswith(LINEAGE_PREFIX)
+        }
+        out.append(
+            VersionInfo(
+                version=v,
+                timestamp=info["timestamp"],
+                frame_rows=int(info["metadata"].get("total_rows", 0)),
+                tags=tuple(sorted(by_version.get(v, []))),
+                lineage=lineage,
+            )
+        )
+    return out
+
+
+def list_tags(uri: str) -> dict[str, int]:
+    """tag → frames version."""
+    ds = _dataset(table_uri(uri, FRAMES), None)
+    return {name: info["version"] for name, info in sorted(ds.tags.list().items())}
+
+
+@dataclasses.dataclass(frozen=True)
+class VersionDiff:
+    """Episodes added, removed and changed between two versions; changed ones list what differs."""
+
+    added: list[str]
+    removed: list[str]
+    changed: dict[str, list[str]]
+
+
+DIFF_FIELDS = ("content_hash", "placement_id", "perturbation_id", "success", "length")
+
+
+def diff_versions(uri: str, a: int | str, b: int | str) -> VersionDiff:
+    def rows(version: int | str) -> dict[str, dict]:
+        t = open_episodes(DatasetRef(uri, version)).to_table(
+            columns=["episode_id", *DIFF_FIELDS, "meta_json"]
+        )
+        return {r["episode_id"]: r for r in t.to_pylist()}
+
+    ra, rb = rows(a), rows(b)
+    changed = {}
+    for eid in sorted(ra.keys() & rb.keys()):
+        fields = [f for f in (*DIFF_FIELDS, "meta_json") if ra[eid][f] != rb[eid][f]]
+        if fields:
+            changed[eid] = fields
+    return VersionDiff(
+        added=sorted(rb.keys() - ra.keys()), removed=sorted(ra.keys() - rb.keys()), changed=changed
+    )
+
+
+def restore_version(uri: str, version: int | str) -> int:
+    """Make ``version`` the latest again (a new commit on both tables); returns the new frames version."""
+    episodes = open_episodes(DatasetRef(uri, version))
+    frames = _dataset(table_uri(uri, FRAMES), version)
+    frames.restore()
+    _dataset(table_uri(uri, EPISODES), episodes.version).restore()
+    return _dataset(table_uri(uri, FRAMES), None).version

@@ -1,0 +1,166 @@
+"""Materialise episodes into a dataset: one merge-insert commit per table, keyed, tagged, with lineage.
+
+Rows are keyed by ``(episode_id, frame)`` in ``frames.lance`` and ``episode_id`` in ``episodes.lance``,
+so re-writing the same episodes adds no duplicates. Episodes whose content hash is already stored are
+skipped, so an identical re-run commits nothing new. ``frames.lance`` is committed first and
+``episodes.lance`` records the frames version it belongs to; a writer killed in between leaves both
+tables at readable versions and the re-run completes the pair. The commit's lineage (flow run id, spec
+hash, source hashes, code version, …) is stored as Lance transaction properties of the frames commit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Sequence
+
+import lance
+import numpy as np
+import pyarrow as pa
+
+from schemas.episode import Episode
+from storage.arrow_codec import EPISODES_SCHEMA, episode_row, frames_table
+from storage.location import EPISODES, FRAMES, storage_options, table_uri
+
+FRAME_KEYS = ["episode_id", "frame"]
+LINEAGE_PREFIX = "umigen."
+
+
+@dataclasses.dataclass(frozen=True)
+class MaterialiseResult:
+    """What one materialisation did: the frames version it produced (or found), rows written, tag."""
+
+    frames_version: int
+    episodes_version: int
+    episodes_written: int
+    episodes_unchanged: int
+    frame_rows_written: int
+    tag: str | None
+
+
+def content_hash(episode: Episode) -> str:
+    """SHA-256 over an episode's metadata JSON and every array's bytes, shape and dtype."""
+    h = hashlib.sha256(episode.meta.model_dump_json().encode())
+    arrays = {f.name: getattr(episode, f.name) for f in dataclasses.fields(episode) if f.name != "meta"}
+    arrays.update({f"extra.{k}": v for k, v in episode.extras.items()})
+    arrays.pop("extras")
+    for name in sorted(arrays):
+        value = arrays[name]
+        h.update(name.encode())
+        if value is not None:
+            h.update(f"{value.dtype}{value.shape}".encode())
+            h.update(np.ascontiguousarray(value).tobytes())
+    return h.hexdigest()
+
+
+def _open(uri: str) -> lance.LanceDataset | None:
+    try:
+        return lance.dataset(uri, storage_options=storage_options(uri))
+    except (FileNotFoundError, ValueError, OSError):
+        return None
+
+
+def _merge(uri: str, table: pa.Table, keys: list[str], props: dict[str, str]) -> lance.LanceDataset:
+    """Merge-insert ``table`` into the Lance dataset at ``uri`` (created if absent) as ONE commit."""
+    opts = storage_options(uri)
+    ds = _open(uri)
+    if ds is None:
+        try:
+            return lance.write_dataset(
+                table, uri, mode="create", transaction_properties=props, storage_options=opts
+            )
+        except OSError as err:
+            if "exist" not in str(err).lower():
+                raise
+            ds = _open(uri)  # another writer created it first: merge into theirs
+            assert ds is not None
+    builder = ds.merge_insert(keys).when_matched_update_all().when_not_matched_insert_all()
+    txn, _ = builder.execute_uncommitted(table)
+    txn = dataclasses.replace(txn, transaction_properties={**(txn.transaction_properties or {}), **props})
+    return lance.LanceDataset.commit(uri, txn, read_version=txn.read_version, storage_options=opts)
+
+
+def stored_hashes(uri: str) -> dict[str, str]:
+    """episode_id → content hash of what ``episodes.lance`` at ``uri`` holds now (empty if none)."""
+    ds = _open(table_uri(uri, EPISODES))
+    if ds is None:
+        return {}
+    t = ds.to_table(columns=["episode_id", "content_hash"])
+    return dict(zip(t["episode_id"].to_pylist(), t["content_hash"].to_pylist(), strict=True))
+
+
+def _check_tag_free(frames_uri: str, tag: str) -> None:
+    """Refuse, before anything is written, a tag that already names a version other than the latest."""
+    ds = _open(frames_uri)
+    if ds is None:
+        return
+    existing = ds.tags.list().get(tag)
+    if existing is not None and existing["version"] != ds.latest_version:
+        raise ValueError(f"tag {tag!r} already names version {existing['version']}; choose another tag")
+
+
+def _tag(ds: lance.LanceDataset, tag: str, version: int) -> None:
+    existing = ds.tags.list()
+    if tag in existing:
+        if existing[tag]["version"] != version:
+            raise ValueError(f"tag {tag!r} already names version {existing[tag]['version']}, not {version}")
+        return
+    ds.tags.create(tag, version)
+
+
+def materialise(
+    uri: str,
+    episodes: Sequence[Episode],
+    *,
+    tag: str | None = None,
+    lineage: dict[str, str] | None = None,
+    flow_run_id: str | None = None,
+) -> MaterialiseResult:
+    """Write ``episodes`` to the dataset at ``uri`` in one commit per table, tag it, record lineage.
+
+    Args:
+        uri: dataset folder or object-store prefix.
+        episodes: episodes to add or update (ids unique within the call).
+        tag: a readable name for the resulting version (applied to both tables).
+        lineage: string key/values stored with the commit (spec hash, source hashes, code version…).
+        flow_run_id: the Prefect flow run that produced them, kept per episode and per commit.
+    """
+    ids = [e.meta.episode_id for e in episodes]
+    if len(set(ids)) != len(ids):
+        dup = next(i for i in ids if ids.count(i) > 1)
+        raise ValueError(f"episode id {dup!r} appears twice in one materialisation")
+    frames_uri, episodes_uri = table_uri(uri, FRAMES), table_uri(uri, EPISODES)
+    if tag:
+        _check_tag_free(frames_uri, tag)
+    known = stored_hashes(uri)
+    hashes = {e.meta.episode_id: content_hash(e) for e in episodes}
+    todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
+    props = {f"{LINEAGE_PREFIX}{k}": str(v) for k, v in (lineage or {}).items()}
+    props[f"{LINEAGE_PREFIX}flow_run_id"] = flow_run_id or ""
+    props[f"{LINEAGE_PREFIX}episodes"] = json.dumps(sorted(hashes))
+    frame_rows = 0
+    if todo:
+        frames = pa.concat_tables([frames_table(e) for e in todo], promote_options="default")
+        frame_rows = frames.num_rows
+        fds = _merge(frames_uri, frames, FRAME_KEYS, props)
+        rows = [episode_row(e, flow_run_id, fds.version, hashes[e.meta.episode_id]) for e in todo]
+        eds_props = props | {f"{LINEAGE_PREFIX}frames_version": str(fds.version)}
+        eds = _merge(
+            episodes_uri, pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA), ["episode_id"], eds_props
+        )
+    else:
+        fds, eds = _open(frames_uri), _open(episodes_uri)
+        if fds is None or eds is None:
+            raise ValueError("nothing to materialise: no episodes given and no dataset exists")
+    if tag:
+        _tag(fds, tag, fds.version)
+        _tag(eds, tag, eds.version)
+    return MaterialiseResult(
+        frames_version=fds.version,
+        episodes_version=eds.version,
+        episodes_written=len(todo),
+        episodes_unchanged=len(episodes) - len(todo),
+        frame_rows_written=frame_rows,
+        tag=tag,
+    )

@@ -1,0 +1,123 @@
+"""Materialising episodes: one keyed commit per call, idempotent re-runs, tags, lineage, round-trips."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from schemas import Episode, EpisodeMeta, Lineage
+from storage import (
+    DatasetRef,
+    diff_versions,
+    list_episode_ids,
+    list_tags,
+    list_versions,
+    materialise,
+    read_episode,
+    read_episodes,
+    restore_version,
+)
+
+
+def make_episode(eid: str, T: int = 5, N: int = 16, seed: int = 0, **lineage) -> Episode:
+    rng = np.random.default_rng(seed)
+    return Episode(
+        meta=EpisodeMeta(episode_id=eid, task="toy", lineage=Lineage(**lineage)),
+        point_cloud=rng.normal(size=(T, N, 6)).astype(np.float32),
+        point_cloud_cam=rng.normal(size=(T, N, 6)).astype(np.float32),
+        agent_pos=rng.normal(size=(T, 7)).astype(np.float32),
+        action=rng.normal(size=(T, 10)).astype(np.float32),
+        ee_pose=rng.normal(size=(T, 7)).astype(np.float32),
+        gripper=rng.random(T).astype(np.float32),
+        timestamp_s=np.arange(T) / 30.0,
+        extras={"front_point_cloud": rng.normal(size=(T, N, 6)).astype(np.float32)},
+    )
+
+
+def test_an_episode_round_trips_through_the_dataset(tmp_path):
+    ep = make_episode("a", placement_id=3, perturbation_id=1, generated=True, source_episode_id="src")
+    materialise(str(tmp_path), [ep], tag="first")
+    back = read_episode(str(tmp_path), "a")
+    for name in (
+        "point_cloud",
+        "point_cloud_cam",
+        "agent_pos",
+        "action",
+        "ee_pose",
+        "gripper",
+        "timestamp_s",
+    ):
+        np.testing.assert_array_equal(getattr(back, name), getattr(ep, name), err_msg=name)
+    assert back.cam_pose is None
+    np.testing.assert_array_equal(back.extras["front_point_cloud"], ep.extras["front_point_cloud"])
+    assert back.meta == ep.meta
+
+
+def test_rewriting_the_same_episodes_adds_no_rows_and_no_version(tmp_path):
+    eps = [make_episode("a"), make_episode("b", seed=1)]
+    first = materialise(str(tmp_path), eps)
+    again = materialise(str(tmp_path), eps)
+    assert again.episodes_written == 0 and again.episodes_unchanged == 2
+    assert again.frames_version == first.frames_version
+    assert list_versions(str(tmp_path))[-1].frame_rows == 10
+
+
+def test_a_changed_episode_replaces_its_rows_by_key(tmp_path):
+    materialise(str(tmp_path), [make_episode("a"), make_episode("b", seed=1)])
+    result = materialise(str(tmp_path), [make_episode("a", seed=7)])
+    assert result.episodes_written == 1 and result.frame_rows_written == 5
+    assert list_versions(str(tmp_path))[-1].frame_rows == 10
+    np.testing.assert_array_equal(read_episode(str(tmp_path), "a").action, make_episode("a", seed=7).action)
+
+
+def test_each_version_can_be_read_back_by_number_or_tag(tmp_path):
+    uri = str(tmp_path)
+    v1 = materialise(uri, [make_episode("a")], tag="one").frames_version
+    materialise(uri, [make_episode("b", seed=1)], tag="two")
+    assert list_episode_ids(f"{uri}@{v1}") == ["a"]
+    assert list_episode_ids(f"{uri}@one") == ["a"]
+    assert list_episode_ids(f"{uri}@two") == ["a", "b"]
+    assert list_tags(uri) == {"one": v1, "two": v1 + 1}
+
+
+def test_lineage_is_stored_with_the_commit(tmp_path):
+    materialise(str(tmp_path), [make_episode("a")], lineage={"spec_hash": "abc"}, flow_run_id="run-1")
+    info = list_versions(str(tmp_path))[-1]
+    assert info.lineage["spec_hash"] == "abc" and info.lineage["flow_run_id"] == "run-1"
+
+
+def test_diff_names_added_removed_and_changed_episodes(tmp_path):
+    uri = str(tmp_path)
+    materialise(uri, [make_episode("a"), make_episode("b", seed=1)], tag="v1")
+    materialise(uri, [make_episode("b", seed=2), make_episode("c", seed=3)], tag="v2")
+    d = diff_versions(uri, "v1", "v2")
+    assert d.added == ["c"] and d.removed == [] and list(d.changed) == ["b"]
+    assert "content_hash" in d.changed["b"]
+
+
+def test_restoring_an_old_version_makes_it_latest(tmp_path):
+    uri = str(tmp_path)
+    materialise(uri, [make_episode("a")], tag="v1")
+    materialise(uri, [make_episode("b", seed=1)])
+    restore_version(uri, "v1")
+    assert list_episode_ids(uri) == ["a"]
+    assert [e.meta.episode_id for e in read_episodes(uri)] == ["a"]
+
+
+def test_a_tag_cannot_be_moved_to_another_version_and_nothing_is_written(tmp_path):
+    materialise(str(tmp_path), [make_episode("a")], tag="t")
+    materialise(str(tmp_path), [make_episode("b", seed=1)])
+    with pytest.raises(ValueError, match="already names version"):
+        materialise(str(tmp_path), [make_episode("c", seed=2)], tag="t")
+    assert list_episode_ids(str(tmp_path)) == ["a", "b"]
+
+
+def test_duplicate_ids_in_one_call_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="appears twice"):
+        materialise(str(tmp_path), [make_episode("a"), make_episode("a", seed=1)])
+
+
+def test_dataset_refs_parse_versions_and_tags():
+    assert DatasetRef.parse("runs/ds@3") == DatasetRef("runs/ds", 3)
+    assert DatasetRef.parse("runs/ds@gen") == DatasetRef("runs/ds", "gen")
+    assert DatasetRef.parse("s3://b/p") == DatasetRef("s3://b/p")
