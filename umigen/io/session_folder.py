@@ -1,0 +1,209 @@
+"""The handheld session folder of DESIGN.md §4.1: strict parsing into typed values, lazy image reads.
+
+```
+<session>/session.json  frames.csv  depth/000000.png  [color/000000.png]  poses.csv  gripper.csv
+          [calibration.yaml]
+```
+
+``session.json`` may name other relative locations for these in an optional ``files`` object
+(``{"frames": ..., "poses": ..., "gripper": ..., "depth_dir": ..., "color_dir": ...}``); every path must
+stay inside the session folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import yaml
+from PIL import Image, UnidentifiedImageError
+from pydantic import BaseModel, ConfigDict, ValidationError
+from scipy.spatial.transform import Rotation
+
+from schemas.calibration import Calibration
+from schemas.errors import InputError
+from schemas.session import SessionManifest
+from umigen.io.csv_tables import read_numeric_csv
+
+POSE_COLUMNS = ("timestamp_s", "tx", "ty", "tz", "qx", "qy", "qz", "qw")
+QUATERNION_NORM_TOLERANCE = 1e-3
+
+
+class SessionFiles(BaseModel):
+    """Relative locations of a session's parts (defaults: DESIGN.md §4.1)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    frames: str = "frames.csv"
+    poses: str = "poses.csv"
+    gripper: str = "gripper.csv"
+    depth_dir: str = "depth"
+    color_dir: str = "color"
+    calibration: str = "calibration.yaml"
+
+
+@dataclasses.dataclass(frozen=True)
+class SessionRecording:
+    """A parsed session: timestamps and streams in memory, images read on demand.
+
+    ``frame_timestamps_s`` (T,), ``pose_timestamps_s`` (K,), ``T_odom_tracker`` (K, 4, 4),
+    ``gripper_timestamps_s`` (G,), ``gripper_width_m`` (G,).
+    """
+
+    root: Path
+    manifest: SessionManifest
+    files: SessionFiles
+    frame_ids: np.ndarray
+    frame_timestamps_s: np.ndarray
+    pose_timestamps_s: np.ndarray
+    T_odom_tracker: np.ndarray
+    gripper_timestamps_s: np.ndarray
+    gripper_width_m: np.ndarray
+    calibration: Calibration | None
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.frame_ids)
+
+    def depth_path(self, i: int) -> Path:
+        return self.root / self.files.depth_dir / f"{int(self.frame_ids[i]):06d}.png"
+
+    def color_path(self, i: int) -> Path:
+        return self.root / self.files.color_dir / f"{int(self.frame_ids[i]):06d}.png"
+
+    def has_color(self) -> bool:
+        return (self.root / self.files.color_dir).is_dir()
+
+    def depth_m(self, i: int) -> np.ndarray:
+        """Depth of frame ``i`` in metres, (H, W) float32; 0 where there is no return."""
+        raw = read_png(self.depth_path(i), "depth", np.uint16, self.manifest)
+        return raw.astype(np.float32) * np.float32(self.manifest.depth_scale)
+
+    def color(self, i: int) -> np.ndarray:
+        """Colour of frame ``i``, (H, W, 3) uint8 RGB."""
+        return read_png(self.color_path(i), "color", np.uint8, self.manifest)
+
+
+def read_png(path: Path, field: str, dtype: type, manifest: SessionManifest) -> np.ndarray:
+    """A PNG as an array of ``dtype`` whose size must match the manifest's intrinsics."""
+    if not path.is_file():
+        raise InputError(path, field, "image missing")
+    try:
+        with Image.open(path) as img:
+            img.load()
+            array = np.array(img)
+    except (OSError, UnidentifiedImageError, SyntaxError) as err:
+        raise InputError(path, field, f"unreadable image ({err})") from None
+    if dtype == np.uint16 and array.dtype in (np.int32, np.uint16) and array.ndim == 2:
+        array = array.astype(np.uint16)
+    elif dtype == np.uint8 and array.ndim == 3 and array.shape[2] == 4:
+        array = array[..., :3]
+    want = (manifest.intrinsics.height, manifest.intrinsics.width)
+    if array.dtype != dtype or array.shape[:2] != want or (dtype == np.uint8 and array.ndim != 3):
+        raise InputError(
+            path, field, f"expected {dtype.__name__} {want[1]}x{want[0]}, got {array.dtype} {array.shape}"
+        )
+    return array
+
+
+def _inside(root: Path, rel: str, field: str) -> Path:
+    path = (root / rel).resolve()
+    if not path.is_relative_to(root.resolve()):
+        raise InputError(root / "session.json", f"files.{field}", f"path {rel!r} escapes the session folder")
+    return path
+
+
+def read_manifest(root: Path) -> tuple[SessionManifest, SessionFiles]:
+    path = root / "session.json"
+    if not path.is_file():
+        raise InputError(path, "<file>", "missing")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise InputError(path, "<json>", f"invalid JSON ({err.msg} at line {err.lineno})") from None
+    if not isinstance(data, dict):
+        raise InputError(path, "<root>", "must be a JSON object")
+    files_data = data.pop("files", {})
+    try:
+        manifest = SessionManifest.model_validate(data)
+        files = SessionFiles.model_validate(files_data)
+    except ValidationError as err:
+        raise InputError.from_validation(path, err) from None
+    for name, rel in files.model_dump().items():
+        _inside(root, rel, name)
+    return manifest, files
+
+
+def read_calibration(path: Path) -> Calibration:
+    """Parse a ``calibration.yaml`` (DESIGN.md §4.1) into a validated Calibration."""
+    if not path.is_file():
+        raise InputError(path, "<file>", "missing")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise InputError(path, "<yaml>", f"invalid YAML ({err})") from None
+    try:
+        return Calibration.model_validate(data)
+    except ValidationError as err:
+        raise InputError.from_validation(path, err) from None
+
+
+def _poses(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    table = read_numeric_csv(path, POSE_COLUMNS)
+    quat = table[:, 4:8]
+    norms = np.linalg.norm(quat, axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE)
+    if bad.size:
+        raise InputError(
+            path, f"line {int(bad[0]) + 2}.qx..qw", f"quaternion norm {norms[bad[0]]:.4f} is not 1"
+        )
+    T = np.zeros((len(table), 4, 4))
+    T[:, :3, :3] = Rotation.from_quat(quat / norms[:, None]).as_matrix()
+    T[:, :3, 3] = table[:, 1:4]
+    T[:, 3, 3] = 1.0
+    return table[:, 0], T
+
+
+def read_session(root: Path, calibration: Path | None = None) -> SessionRecording:
+    """Parse a session folder; images are checked for presence now and decoded on demand.
+
+    ``calibration`` overrides the session's own ``calibration.yaml``; with neither, the recording's
+    ``calibration`` is None (the caller must supply one before applying it).
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError(root, "<folder>", "session folder not found")
+    manifest, files = read_manifest(root)
+    frames_path = _inside(root, files.frames, "frames")
+    frames = read_numeric_csv(frames_path, ("frame", "timestamp_s"))
+    ids = frames[:, 0]
+    if np.any(ids != np.round(ids)) or np.any(ids < 0) or len(np.unique(ids)) != len(ids):
+        raise InputError(frames_path, "frame", "frame numbers must be unique non-negative integers")
+    stamps = frames[:, 1]
+    bad = np.flatnonzero(np.diff(stamps) <= 0)
+    if bad.size:
+        raise InputError(
+            frames_path, f"line {int(bad[0]) + 3}.timestamp_s", "timestamps must be strictly increasing"
+        )
+    pose_t, T_odom_tracker = _poses(_inside(root, files.poses, "poses"))
+    grip = read_numeric_csv(_inside(root, files.gripper, "gripper"), ("timestamp_s", "width_m"))
+    cal_path = Path(calibration) if calibration else _inside(root, files.calibration, "calibration")
+    cal = read_calibration(cal_path) if (calibration or cal_path.is_file()) else None
+    rec = SessionRecording(
+        root=root,
+        manifest=manifest,
+        files=files,
+        frame_ids=ids.astype(np.int64),
+        frame_timestamps_s=stamps,
+        pose_timestamps_s=pose_t,
+        T_odom_tracker=T_odom_tracker,
+        gripper_timestamps_s=grip[:, 0],
+        gripper_width_m=grip[:, 1],
+        calibration=cal,
+    )
+    for i in range(rec.num_frames):
+        if not rec.depth_path(i).is_file():
+            raise InputError(rec.depth_path(i), "depth", f"image missing for frame {int(ids[i])}")
+    return rec
