@@ -1,0 +1,102 @@
+"""An episode's annotation: its stages and its labelled objects, a saved artefact a person can edit.
+
+Stages are consecutive half-open frame ranges ``[start, end)`` covering the whole episode. Object boxes
+are axis-aligned, in the base frame, over the episode's FIRST frame.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+Vec3 = tuple[float, float, float]
+
+
+class Box(BaseModel):
+    """An axis-aligned box ``[min, max]`` (metres, base frame); membership is strict on every axis."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    min: Vec3
+    max: Vec3
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Box:
+        if any(lo >= hi for lo, hi in zip(self.min, self.max, strict=True)):
+            raise ValueError(f"box min {list(self.min)} must be below max {list(self.max)} on every axis")
+        return self
+
+    @classmethod
+    def from_corners(cls, corners: list[list[float]]) -> Box:
+        return cls(min=tuple(corners[0]), max=tuple(corners[1]))
+
+
+class ObjectLabel(BaseModel):
+    """A labelled object: ``manipulated`` (grasped and carried) or ``target`` (acted upon in place)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    name: str = Field(min_length=1)
+    role: Literal["manipulated", "target"]
+    box: Box
+
+
+class Stage(BaseModel):
+    """``motion`` (free-space, replanned) or ``skill`` (contact-rich, moves with ``object``)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    kind: Literal["motion", "skill"]
+    start: int = Field(ge=0)
+    end: int = Field(gt=0)
+    object: str | None = None
+    grasp_frame: int | None = Field(
+        default=None, description="skill on a manipulated object: the frame the gripper closes on it"
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Stage:
+        if self.end <= self.start:
+            raise ValueError(f"stage [{self.start}, {self.end}) is empty")
+        if self.kind == "skill" and not self.object:
+            raise ValueError("a skill stage names its object")
+        if self.kind == "motion" and self.object:
+            raise ValueError("a motion stage names no object")
+        if self.grasp_frame is not None and not self.start <= self.grasp_frame < self.end:
+            raise ValueError(f"grasp_frame {self.grasp_frame} lies outside [{self.start}, {self.end})")
+        return self
+
+
+class Annotation(BaseModel):
+    """Stages and objects of one source episode."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    episode_id: str
+    length: int = Field(gt=0)
+    stages: list[Stage] = Field(min_length=1)
+    objects: list[ObjectLabel] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _cover(self) -> Annotation:
+        expected = 0
+        for i, stage in enumerate(self.stages):
+            if stage.start != expected:
+                what = "overlap" if stage.start < expected else "leave a gap"
+                raise ValueError(
+                    f"stages {i - 1} and {i} {what}: stage {i} starts at {stage.start}, expected {expected}"
+                )
+            expected = stage.end
+        if expected != self.length:
+            raise ValueError(f"stages end at frame {expected} but the episode has {self.length} frames")
+        names = [o.name for o in self.objects]
+        if len(set(names)) != len(names):
+            raise ValueError(f"object names must be unique, got {names}")
+        for i, stage in enumerate(self.stages):
+            if stage.object is not None and stage.object not in names:
+                raise ValueError(f"stages.{i}.object: unknown object {stage.object!r} (known: {names})")
+        return self
+
+    def object(self, name: str) -> ObjectLabel:
+        return next(o for o in self.objects if o.name == name)

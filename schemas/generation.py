@@ -1,0 +1,201 @@
+"""The generation spec (DESIGN.md §5): what to generate from which source episodes, and how."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from schemas.calibration import DEFAULT_DEPTH_RANGE_M
+from schemas.camera import Intrinsics
+from schemas.transform import Transform
+
+Corners = list[list[float]]
+
+
+class SourceSpec(BaseModel):
+    """Where the source episodes come from: a DP3/DemoGen zarr or a UMIGen (Lance) dataset."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    uri: str = Field(min_length=1)
+    format: Literal["dp3-zarr", "lance"] = "lance"
+    episodes: list[str] | None = Field(default=None, description="episode ids of a Lance source")
+
+
+class DimsSpec(BaseModel):
+    """Which dims of a state/action vector hold the end-effector position (and rot6d orientation)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    position: tuple[int, int] = (0, 3)
+    rotation6d: tuple[int, int] | None = None
+
+    @model_validator(mode="after")
+    def _ranges(self) -> DimsSpec:
+        lo, hi = self.position
+        if not (lo >= 0 and hi - lo == 3):
+            raise ValueError(f"position must be a 3-wide range [start, start+3), got {list(self.position)}")
+        if self.rotation6d is not None and not (
+            self.rotation6d[0] >= 0 and self.rotation6d[1] - self.rotation6d[0] == 6
+        ):
+            raise ValueError(f"rotation6d must be a 6-wide range, got {list(self.rotation6d)}")
+        return self
+
+
+class ActionSpec(DimsSpec):
+    kind: Literal["delta", "absolute"] = "absolute"
+
+
+class ObjectSpec(BaseModel):
+    """An object labelled by an axis-aligned box over each episode's first frame (base frame)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_-]+$")
+    role: Literal["manipulated", "target"]
+    bbox: list = Field(description="[[x0,y0,z0],[x1,y1,z1]] for every episode, or one such box per episode")
+
+    def boxes(self, n_episodes: int) -> list[Corners]:
+        """One box per source episode."""
+        b = self.bbox
+        if _is_corners(b):
+            return [b] * n_episodes
+        if all(_is_corners(x) for x in b):
+            if len(b) != n_episodes:
+                raise ValueError(f"gives {len(b)} boxes for {n_episodes} source episodes")
+            return b
+        raise ValueError("must be [[x0,y0,z0],[x1,y1,z1]] or a list of such boxes, one per source episode")
+
+
+def _is_corners(b: object) -> bool:
+    return (
+        isinstance(b, list)
+        and len(b) == 2
+        and all(isinstance(c, list) and len(c) == 3 and all(isinstance(v, int | float) for v in c) for c in b)
+    )
+
+
+class StageSpec(BaseModel):
+    """A stage ending (exclusively) at ``until``; omitted on the last stage = to the episode's end."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    kind: Literal["motion", "skill"]
+    object: str | None = None
+    until: int | None = Field(default=None, gt=0)
+    grasp: int | None = Field(
+        default=None, ge=0, description="frame the gripper closes (skill on manipulated)"
+    )
+
+
+class PerturbationSpec(BaseModel):
+    """``count: 1`` = the placement itself; ``count: 9`` = a 3×3 xy grid of ``spacing_m`` around it."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    count: Literal[1, 9] = 1
+    spacing_m: float = Field(default=0.015, gt=0)
+
+
+class CameraSpec(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    mount: Literal["wrist", "fixed"]
+    T_ee_cam: Transform | None = None
+    T_base_cam: Transform | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _wrap(cls, data: object) -> object:
+        if isinstance(data, dict):
+            data = dict(data)
+            for key in ("T_ee_cam", "T_base_cam"):
+                if isinstance(data.get(key), list):
+                    data[key] = {"matrix": data[key]}
+        return data
+
+    @model_validator(mode="after")
+    def _pose(self) -> CameraSpec:
+        if self.mount == "fixed" and self.T_base_cam is None:
+            raise ValueError("a fixed camera needs T_base_cam")
+        return self
+
+
+class VaoSpec(BaseModel):
+    """Visibility-aware optimisation: keep what the camera sees at each generated frame, then FPS."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    enabled: bool = False
+    intrinsics: Intrinsics | None = None
+    camera: CameraSpec | None = None
+    depth_range_m: tuple[float, float] = DEFAULT_DEPTH_RANGE_M
+    occlusion: Literal["none", "zbuffer"] = "none"
+    zbuffer_cell_px: int = Field(default=4, ge=1, description="depth-buffer cell size in pixels")
+    zbuffer_margin_m: float = Field(default=0.01, ge=0, description="depth behind the nearest that is hidden")
+    fill: Literal["none", "fused"] = Field(
+        default="none", description="'fused': add what the source camera saw in other frames, if visible now"
+    )
+    sampler: Literal["exact", "reuse"] = Field(
+        default="reuse", description="'reuse': one FPS ordering per source frame serves every variant"
+    )
+
+
+class GenerationSpec(BaseModel):
+    """DESIGN.md §5."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    name: str = Field(
+        default="gen", pattern=r"^[A-Za-z0-9_.-]+$", description="prefix of generated episode ids"
+    )
+    source: SourceSpec
+    episodes: list[int] | None = None
+    state: DimsSpec = DimsSpec()
+    action: ActionSpec = ActionSpec()
+    rest: Literal["robot", "static"] = "robot"
+    gripper_box_cam: Corners | None = Field(
+        default=None, description="rest: static — points in this camera-frame box are the gripper's own"
+    )
+    objects: list[ObjectSpec] = Field(min_length=1)
+    stages: list[StageSpec] = Field(min_length=1)
+    placements: list[dict[str, list[float]]] = Field(min_length=1)
+    perturbations: PerturbationSpec = PerturbationSpec()
+    replan: Literal["linear", "stepwise"] = "linear"
+    points: int = Field(default=1024, gt=0)
+    vao: VaoSpec = VaoSpec()
+    seed: int = 0
+
+    @field_validator("placements")
+    @classmethod
+    def _offsets(cls, value: list[dict[str, list[float]]]) -> list[dict[str, list[float]]]:
+        for i, placement in enumerate(value):
+            for name, offset in placement.items():
+                if len(offset) not in (3, 4):
+                    raise ValueError(f"placement {i}: {name}: expected [dx, dy, dz] or [dx, dy, dz, yaw_rad]")
+        return value
+
+    @model_validator(mode="after")
+    def _names(self) -> GenerationSpec:
+        names = [o.name for o in self.objects]
+        if len(set(names)) != len(names):
+            raise ValueError(f"objects: names must be unique, got {names}")
+        for i, stage in enumerate(self.stages):
+            if stage.object is not None and stage.object not in names:
+                raise ValueError(f"stages.{i}.object: unknown object {stage.object!r} (known: {names})")
+            if stage.until is None and i != len(self.stages) - 1:
+                raise ValueError(f"stages.{i}.until: only the last stage may omit 'until'")
+        for i, placement in enumerate(self.placements):
+            for name in placement:
+                if name not in names:
+                    raise ValueError(f"placements.{i}: unknown object {name!r} (known: {names})")
+        if self.vao.enabled and self.vao.camera is None:
+            raise ValueError("vao.camera: required when vao is enabled")
+        if (
+            self.rest == "static"
+            and self.gripper_box_cam is not None
+            and not _is_corners(self.gripper_box_cam)
+        ):
+            raise ValueError("gripper_box_cam must be [[x0,y0,z0],[x1,y1,z1]]")
+        return self

@@ -1,0 +1,103 @@
+"""A generation job: a parsed spec, its source episodes and their annotations, ready to fan out.
+
+``load_job`` does every check that can fail on bad input before anything is generated or written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from pathlib import Path
+
+import yaml
+from pydantic import ValidationError
+
+from schemas.annotation import Annotation
+from schemas.camera import Intrinsics
+from schemas.episode import Episode
+from schemas.errors import InputError
+from schemas.generation import GenerationSpec
+from umigen.generation.annotate import annotation_from_spec
+from umigen.generation.sources import SourceEpisode, load_sources
+from umigen.generation.synthesize import generate_variants
+from umigen.generation.variants import Variant, expand_variants
+
+
+@dataclasses.dataclass(frozen=True)
+class GenerationJob:
+    """Everything needed to generate: the spec, its hash, sources, annotations and variants."""
+
+    spec: GenerationSpec
+    spec_path: Path
+    spec_hash: str
+    sources: list[SourceEpisode]
+    annotations: list[Annotation]
+    variants: list[Variant]
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self.sources) * len(self.variants)
+
+    def intrinsics(self, i: int) -> Intrinsics | None:
+        return self.spec.vao.intrinsics or self.sources[i].episode.meta.intrinsics
+
+    def generate(self, source_index: int, variants: list[Variant] | None = None) -> list[Episode]:
+        """Generated episodes of one source for ``variants`` (default: all of them)."""
+        return generate_variants(
+            self.sources[source_index],
+            self.annotations[source_index],
+            variants if variants is not None else self.variants,
+            self.spec,
+            self.spec_hash,
+            self.intrinsics(source_index),
+        )
+
+
+def read_spec(path: Path) -> GenerationSpec:
+    """Parse a YAML or JSON generation spec; errors name the file and the field."""
+    if not path.is_file():
+        raise InputError(path, "<file>", "spec not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise InputError(path, "<yaml>", f"invalid YAML ({err})") from None
+    try:
+        return GenerationSpec.model_validate(data)
+    except ValidationError as err:
+        raise InputError.from_validation(path, err) from None
+
+
+def spec_hash(spec: GenerationSpec) -> str:
+    return hashlib.sha256(spec.model_dump_json().encode()).hexdigest()[:16]
+
+
+def load_job(spec_path: Path | str, spec: GenerationSpec | None = None) -> GenerationJob:
+    """Parse and check a generation spec and everything it refers to."""
+    spec_path = Path(spec_path)
+    spec = spec or read_spec(spec_path)
+    sources = load_sources(spec, spec_path)
+    if not sources:
+        raise InputError(spec_path, "source", "no source episodes selected")
+    annotations = [annotation_from_spec(spec, i, len(sources), s, spec_path) for i, s in enumerate(sources)]
+    job = GenerationJob(spec, spec_path, spec_hash(spec), sources, annotations, expand_variants(spec))
+    _check_generable(job)
+    return job
+
+
+def _check_generable(job: GenerationJob) -> None:
+    spec, path = job.spec, job.spec_path
+    yawed = any(abs(off[3]) > 0 for v in job.variants for off in v.offsets.values())
+    if yawed and spec.action.kind == "delta" and spec.action.rotation6d is None:
+        raise InputError(path, "placements", "a yawed placement needs absolute actions with rotation6d dims")
+    if yawed and not all(s.oriented for s in job.sources):
+        raise InputError(path, "placements", "a yawed placement needs source end-effector orientations")
+    if spec.vao.enabled:
+        for i, src in enumerate(job.sources):
+            if job.intrinsics(i) is None:
+                raise InputError(path, "vao.intrinsics", "required: the source episodes carry none")
+            cam = spec.vao.camera
+            wrist_known = (cam.T_ee_cam is not None or src.episode.meta.T_ee_cam is not None) and src.oriented
+            if cam.mount == "wrist" and not (wrist_known or src.episode.cam_pose is not None):
+                raise InputError(
+                    path, "vao.camera", f"episode {src.episode.meta.episode_id}: wrist camera pose unknown"
+                )

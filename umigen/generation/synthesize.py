@@ -1,0 +1,247 @@
+"""Generated episodes for a batch of variants of one source episode, vectorised over the batch.
+
+Everything that depends only on the source (segment labels, the fused scene, FPS orderings) is
+computed once and shared by every variant; per variant only rigid motions, a crop and a sample differ.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from schemas.annotation import Annotation, Box
+from schemas.camera import Intrinsics
+from schemas.episode import Episode, EpisodeMeta, Lineage
+from schemas.generation import GenerationSpec
+from schemas.transform import Transform
+from umigen.generation.fused import fused_scene
+from umigen.generation.plan import robot_motions
+from umigen.generation.segments import OBJECT, ROBOT, STATIC, attach_frames, segment_labels
+from umigen.generation.sources import SourceEpisode
+from umigen.generation.vao import sample_visible, visible_points
+from umigen.generation.variants import Variant, object_motion
+from umigen.geometry import farthest_point_indices, invert, matrix_to_pose7, pose7_to_matrix
+
+REUSE_MIN_BATCH = 4
+REUSE_PREFIX_FACTOR = 8
+
+
+def segment_motions(R: np.ndarray, X: list[np.ndarray]) -> np.ndarray:
+    """(B, T, 2 + K, 4, 4): per frame, the motion of ROBOT, STATIC and each object's points."""
+    B, T = R.shape[:2]
+    M = np.empty((B, T, OBJECT + len(X), 4, 4))
+    M[:, :, ROBOT] = R
+    M[:, :, STATIC] = np.eye(4)
+    for k, Xk in enumerate(X):
+        M[:, :, OBJECT + k] = Xk[:, None]
+    return M
+
+
+def move_points(xyz: np.ndarray, labels: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """(B, T, N, 3) float64: each point of ``xyz`` (T, N, 3) moved by ``M[b, t, labels[t, n]]``."""
+    B, T = M.shape[:2]
+    p = xyz.astype(np.float64)
+    if np.allclose(M[..., :3, :3], np.eye(3), atol=0.0, rtol=0.0):
+        t_idx = np.arange(T)[:, None]
+        return p[None] + M[..., :3, 3][:, t_idx, labels]
+    out = np.empty((B, *xyz.shape))
+    for s in range(M.shape[2]):
+        tt, nn = np.nonzero(labels == s)
+        if tt.size:
+            Ms = M[:, tt, s]
+            out[:, tt, nn] = np.einsum("bmij,mj->bmi", Ms[..., :3, :3], p[tt, nn]) + Ms[..., :3, 3]
+    return out
+
+
+def _transform_vectors(
+    vec: np.ndarray, R: np.ndarray, pos: tuple[int, int], rot6d: tuple[int, int] | None, as_point: bool
+) -> np.ndarray:
+    """(B, T, D) copies of ``vec`` (T, D) with the position dims moved by ``R`` (B, T, 4, 4)."""
+    out = np.repeat(vec[None].astype(np.float64), R.shape[0], axis=0)
+    lo, hi = pos
+    out[..., lo:hi] = np.einsum("btij,btj->bti", R[..., :3, :3], out[..., lo:hi])
+    if as_point:
+        out[..., lo:hi] += R[..., :3, 3]
+    if rot6d is not None:
+        r0, r1 = rot6d
+        rows = out[..., r0:r1].reshape(*out.shape[:2], 2, 3)
+        out[..., r0:r1] = np.einsum("btkj,btij->btki", rows, R[..., :3, :3]).reshape(*out.shape[:2], 6)
+    return out
+
+
+def generated_actions(src: SourceEpisode, ann: Annotation, R: np.ndarray, spec: GenerationSpec) -> np.ndarray:
+    """(B, T, A): absolute targets move with the frame they lead to; delta xyz follow the new path."""
+    action = src.episode.action
+    if spec.action.kind == "absolute":
+        nxt = np.minimum(np.arange(len(action)) + 1, len(action) - 1)
+        return _transform_vectors(action, R[:, nxt], spec.action.position, spec.action.rotation6d, True)
+    out = _transform_vectors(action, R, spec.action.position, None, False)
+    new_ee = (R @ src.T_base_ee)[..., :3, 3]
+    lo, hi = spec.action.position
+    for stage in ann.stages:
+        if stage.kind == "motion":
+            s, e = stage.start, stage.end
+            before = (
+                (R[:, s - 1] @ src.T_base_ee[s - 1])[:, None, :3, 3] if s else src.T_pre[None, None, :3, 3]
+            )
+            path = np.concatenate([np.broadcast_to(before, (R.shape[0], 1, 3)), new_ee[:, s:e]], axis=1)
+            out[:, s:e, lo:hi] = np.diff(path, axis=1)
+    return out
+
+
+def camera_poses(src: SourceEpisode, R: np.ndarray, spec: GenerationSpec) -> np.ndarray | None:
+    """(B, T, 4, 4) ``T'_base_cam`` of every generated frame, or None when unknown."""
+    cam = spec.vao.camera
+    if cam is not None and cam.mount == "fixed":
+        return np.broadcast_to(cam.T_base_cam.as_array(), (*R.shape[:2], 4, 4))
+    T_ee_cam = cam.T_ee_cam if cam is not None and cam.T_ee_cam is not None else src.episode.meta.T_ee_cam
+    if T_ee_cam is not None and src.oriented:
+        return R @ src.T_base_ee @ T_ee_cam.as_array()
+    if src.episode.cam_pose is not None:
+        return R @ pose7_to_matrix(src.episode.cam_pose)
+    return None
+
+
+def _episode_id(spec: GenerationSpec, src_id: str, v: Variant) -> str:
+    return f"{spec.name}-{src_id}-p{v.placement_id:03d}-q{v.perturbation_id}"
+
+
+def generate_variants(
+    src: SourceEpisode,
+    ann: Annotation,
+    variants: list[Variant],
+    spec: GenerationSpec,
+    spec_hash: str = "",
+    intrinsics: Intrinsics | None = None,
+) -> list[Episode]:
+    """One generated episode per variant of ``src`` (all of the same source episode)."""
+    ep = src.episode
+    T, N = ep.length, ep.num_points
+    centres = {o.name: (np.asarray(o.box.min) + np.asarray(o.box.max)) / 2 for o in ann.objects}
+    X = [np.stack([object_motion(v.offsets[o.name], centres[o.name]) for v in variants]) for o in ann.objects]
+    R = robot_motions(ann, src, {o.name: X[k] for k, o in enumerate(ann.objects)}, spec.replan)
+    M = segment_motions(R, X)
+    grip_box = Box.from_corners(spec.gripper_box_cam) if spec.gripper_box_cam else None
+    labels = segment_labels(ann, src, spec.rest, grip_box)
+    xyz = move_points(ep.point_cloud[..., :3], labels, M)
+    rgb = ep.point_cloud[..., 3:]
+    state = _transform_vectors(ep.agent_pos, R, spec.state.position, spec.state.rotation6d, True)
+    action = generated_actions(src, ann, R, spec)
+    T_cam = camera_poses(src, R, spec)
+    ee = matrix_to_pose7(R @ src.T_base_ee).astype(np.float32) if src.oriented else None
+    vao = spec.vao.enabled
+    if vao:
+        clouds, counts = _vao_clouds(src, ann, labels, xyz, M, T_cam, spec, intrinsics, len(variants))
+    elif spec.points != N:
+        clouds, counts = _resampled(xyz, rgb, ep.point_count, spec.points)
+    else:
+        clouds = np.concatenate([xyz, np.broadcast_to(rgb, (*xyz.shape[:3], 3))], axis=-1).astype(np.float32)
+        counts = np.broadcast_to(ep.point_count, (len(variants), T)).copy()
+    out = []
+    for b, v in enumerate(variants):
+        cloud_cam = None
+        if T_cam is not None:
+            T_cam_base = invert(T_cam[b])
+            cloud_cam = clouds[b].copy()
+            cloud_cam[..., :3] = (
+                np.einsum("tij,tnj->tni", T_cam_base[:, :3, :3], clouds[b, ..., :3])
+                + T_cam_base[:, None, :3, 3]
+            )
+            pad = np.arange(clouds.shape[2])[None, :] >= counts[b][:, None]
+            cloud_cam[pad] = 0.0
+        meta = EpisodeMeta(
+            episode_id=_episode_id(spec, ep.meta.episode_id, v),
+            task=ep.meta.task,
+            embodiment=ep.meta.embodiment,
+            source=ep.meta.source,
+            lineage=Lineage(
+                source_episode_id=ep.meta.episode_id,
+                placement_id=v.placement_id,
+                perturbation_id=v.perturbation_id,
+                generated=True,
+                vao=vao,
+            ),
+            intrinsics=intrinsics or ep.meta.intrinsics,
+            T_ee_cam=_ee_cam(spec, ep.meta.T_ee_cam),
+            spec_hash=spec_hash or None,
+            placement={k: list(val) for k, val in v.offsets.items()},
+        )
+        out.append(
+            Episode(
+                meta=meta,
+                point_cloud=clouds[b],
+                point_count=counts[b].astype(np.int32),
+                point_cloud_cam=cloud_cam,
+                agent_pos=state[b].astype(np.float32),
+                action=action[b].astype(np.float32),
+                ee_pose=ee[b] if ee is not None else None,
+                cam_pose=matrix_to_pose7(T_cam[b]).astype(np.float32) if T_cam is not None else None,
+                gripper=ep.gripper,
+                timestamp_s=ep.timestamp_s,
+            )
+        )
+    return out
+
+
+def _ee_cam(spec: GenerationSpec, fallback: Transform | None) -> Transform | None:
+    cam = spec.vao.camera
+    return cam.T_ee_cam if cam is not None and cam.T_ee_cam is not None else fallback
+
+
+def _resampled(xyz: np.ndarray, rgb: np.ndarray, counts: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    B, T = xyz.shape[:2]
+    clouds = np.zeros((B, T, n, 6), dtype=np.float32)
+    out_counts = np.zeros((B, T), dtype=np.int32)
+    for b in range(B):
+        for t in range(T):
+            m = int(counts[t])
+            idx = farthest_point_indices(xyz[b, t, :m], n)
+            clouds[b, t, : len(idx), :3] = xyz[b, t, idx]
+            clouds[b, t, : len(idx), 3:] = rgb[t, idx]
+            out_counts[b, t] = len(idx)
+    return clouds, out_counts
+
+
+def _vao_clouds(
+    src: SourceEpisode,
+    ann: Annotation,
+    labels: np.ndarray,
+    xyz: np.ndarray,
+    M: np.ndarray,
+    T_cam: np.ndarray | None,
+    spec: GenerationSpec,
+    intrinsics: Intrinsics | None,
+    B: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(B, T, n, 6) visible clouds and (B, T) kept counts."""
+    vao, n, ep = spec.vao, spec.points, src.episode
+    if T_cam is None:
+        raise ValueError(
+            "vao: the camera pose is unknown: give vao.camera.T_ee_cam and a source with ee_pose"
+        )
+    if intrinsics is None:
+        raise ValueError("vao.intrinsics: required (neither the spec nor the source episode gives them)")
+    T = ep.length
+    fused = fused_scene(ann, src, labels, attach_frames(ann, spec.rest)) if vao.fill == "fused" else None
+    clouds = np.zeros((B, T, n, 6), dtype=np.float32)
+    counts = np.zeros((B, T), dtype=np.int32)
+    T_cam_base = invert(T_cam)
+    for t in range(T):
+        m = int(ep.point_count[t])
+        rgb = ep.point_cloud[t, :m, 3:]
+        extra_xyz, extra_rgb = fused.at(t, M[:, t]) if fused is not None else (None, None)
+        order = None
+        if vao.sampler == "reuse" and B >= REUSE_MIN_BATCH and extra_xyz is None:
+            order = farthest_point_indices(ep.point_cloud[t, :m, :3], min(m, REUSE_PREFIX_FACTOR * n))
+        for b in range(B):
+            pts, col = xyz[b, t, :m], rgb
+            if extra_xyz is not None:
+                pts, col = np.concatenate([pts, extra_xyz[b]]), np.concatenate([rgb, extra_rgb])
+            cam = pts @ T_cam_base[b, t, :3, :3].T + T_cam_base[b, t, :3, 3]
+            vis = visible_points(
+                cam, intrinsics, vao.depth_range_m, vao.occlusion, vao.zbuffer_cell_px, vao.zbuffer_margin_m
+            )
+            idx = sample_visible(vis, n, pts, order)
+            clouds[b, t, : len(idx), :3] = pts[idx]
+            clouds[b, t, : len(idx), 3:] = col[idx]
+            counts[b, t] = len(idx)
+    return clouds, counts

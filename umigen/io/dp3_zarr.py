@@ -1,0 +1,99 @@
+"""DP3 / DemoGen replay-buffer zarr (DESIGN.md §4.3) ⇄ episodes in the base frame.
+
+Layout: ``data/point_cloud`` (ΣT, N, 6) xyz + rgb, ``data/state`` or ``data/agent_pos`` (ΣT, S),
+``data/action`` (ΣT, A), ``meta/episode_ends`` (E,) cumulative frame counts. Exported zarrs use
+zarr format 2 (what DP3 and DemoGen read).
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import zarr
+
+from schemas.episode import Episode, EpisodeMeta
+from schemas.errors import InputError
+
+STATE_KEYS = ("state", "agent_pos")
+
+
+def _array(group: zarr.Group, key: str, path: Path) -> np.ndarray:
+    try:
+        return np.asarray(group[key][:])
+    except KeyError:
+        raise InputError(path, key, "array missing") from None
+
+
+def read_dp3_zarr(
+    path: Path | str, episodes: Sequence[int] | None = None, task: str | None = None
+) -> list[Episode]:
+    """Episodes of a DP3/DemoGen zarr, ids ``<stem>-<index>``; ``episodes`` selects by index."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, "<file>", "zarr not found")
+    try:
+        root = zarr.open_group(str(path), mode="r")
+    except (FileNotFoundError, ValueError, zarr.errors.BaseZarrError) as err:
+        raise InputError(path, "<zarr>", f"not a zarr group ({err})") from None
+    cloud = _array(root, "data/point_cloud", path)
+    state_key = next((f"data/{k}" for k in STATE_KEYS if f"data/{k}" in root), None)
+    if state_key is None:
+        raise InputError(path, "data/state", "array missing (neither data/state nor data/agent_pos)")
+    state = _array(root, state_key, path).astype(np.float32)
+    action = _array(root, "data/action", path).astype(np.float32)
+    ends = _array(root, "meta/episode_ends", path).astype(np.int64)
+    total = len(cloud)
+    if cloud.ndim != 3 or cloud.shape[2] < 3:
+        raise InputError(path, "data/point_cloud", f"expected (T, N, 6), got {cloud.shape}")
+    if len(state) != total or len(action) != total:
+        raise InputError(
+            path, "data", f"point_cloud/state/action lengths differ: {total}, {len(state)}, {len(action)}"
+        )
+    if len(ends) == 0 or np.any(np.diff(ends) <= 0) or ends[0] <= 0 or ends[-1] != total:
+        raise InputError(
+            path, "meta/episode_ends", f"must increase strictly and end at {total}, got {ends.tolist()}"
+        )
+    if not np.all(np.isfinite(cloud)) or not np.all(np.isfinite(state)) or not np.all(np.isfinite(action)):
+        raise InputError(path, "data", "holds NaN or infinite values")
+    if cloud.shape[2] == 3:
+        cloud = np.concatenate([cloud, np.zeros_like(cloud)], axis=2)
+    cloud = cloud[..., :6].astype(np.float32)
+    starts = np.concatenate([[0], ends[:-1]])
+    chosen = range(len(ends)) if episodes is None else episodes
+    out = []
+    for i in chosen:
+        if not 0 <= i < len(ends):
+            raise InputError(path, "episodes", f"episode index {i} out of range 0..{len(ends) - 1}")
+        s, e = int(starts[i]), int(ends[i])
+        meta = EpisodeMeta(
+            episode_id=f"{path.stem}-{i}", task=task or path.stem, source=f"dp3-zarr:{path.name}#{i}"
+        )
+        out.append(
+            Episode(meta=meta, point_cloud=cloud[s:e].copy(), agent_pos=state[s:e], action=action[s:e])
+        )
+    return out
+
+
+def write_dp3_zarr(path: Path | str, episodes: Sequence[Episode]) -> Path:
+    """Write episodes in the DP3 layout (zarr format 2, ``data/state``), atomically (temp dir + rename)."""
+    path = Path(path)
+    if not episodes:
+        raise ValueError("no episodes to export")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    try:
+        root = zarr.open_group(str(tmp / "z"), mode="w", zarr_format=2)
+        data = root.require_group("data")
+        data["point_cloud"] = np.concatenate([e.point_cloud for e in episodes])
+        data["state"] = np.concatenate([e.agent_pos for e in episodes])
+        data["action"] = np.concatenate([e.action for e in episodes])
+        root.require_group("meta")["episode_ends"] = np.cumsum([e.length for e in episodes]).astype(np.int64)
+        if path.exists():
+            shutil.rmtree(path)
+        (tmp / "z").rename(path)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return path
