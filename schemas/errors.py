@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from pydantic import ValidationError
@@ -21,6 +22,9 @@ class InputError(ValueError):
         """Turn pydantic's first error into one line naming the field's dotted path."""
         first = error.errors()[0]
         loc = ".".join(str(part) for part in first["loc"])
-        field = ".".join(p for p in (prefix, loc) if p) or "<root>"
         msg = first["msg"].removeprefix("Value error, ")
+        named = re.match(r"^([A-Za-z_][\w.]*): (.+)$", msg)
+        if not loc and named:
+            loc, msg = named.groups()
+        field = ".".join(p for p in (prefix, loc) if p) or "<root>"
         return cls(file, field, msg)

@@ -49,7 +49,6 @@ class GenerationJob:
             variants if variants is not None else self.variants,
             self.spec,
             self.spec_hash,
-            self.intrinsics(source_index),
         )
 
 

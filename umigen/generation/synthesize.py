@@ -111,10 +111,10 @@ def generate_variants(
     variants: list[Variant],
     spec: GenerationSpec,
     spec_hash: str = "",
-    intrinsics: Intrinsics | None = None,
 ) -> list[Episode]:
     """One generated episode per variant of ``src`` (all of the same source episode)."""
     ep = src.episode
+    intrinsics = spec.vao.intrinsics or ep.meta.intrinsics
     T, N = ep.length, ep.num_points
     centres = {o.name: (np.asarray(o.box.min) + np.asarray(o.box.max)) / 2 for o in ann.objects}
     X = [np.stack([object_motion(v.offsets[o.name], centres[o.name]) for v in variants]) for o in ann.objects]

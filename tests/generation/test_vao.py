@@ -1,0 +1,92 @@
+"""VAO keeps exactly what the camera sees at each generated frame; zbuffer drops hidden points."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from schemas import Intrinsics
+from tests.generation.synthetic import INTRINSICS, T_EE_CAM, synthetic_episode, synthetic_spec
+from umigen.generation.annotate import annotation_from_spec
+from umigen.generation.sources import source_episode
+from umigen.generation.synthesize import generate_variants
+from umigen.generation.vao import visible_points
+from umigen.generation.variants import expand_variants
+from umigen.geometry import invert, pose7_to_matrix, visible_mask
+
+VAO = {
+    "enabled": True,
+    "intrinsics": INTRINSICS.model_dump(),
+    "camera": {"mount": "wrist", "T_ee_cam": T_EE_CAM.tolist()},
+    "depth_range_m": [0.05, 0.5],
+}
+
+
+def generate(spec):
+    src = source_episode(synthetic_episode(), spec)
+    ann = annotation_from_spec(spec, 0, 1, src, "spec.yaml")
+    return generate_variants(src, ann, expand_variants(spec), spec)
+
+
+def in_view_share(ep) -> np.ndarray:
+    """Per frame, the share of real points that project inside the image with depth in range."""
+    shares = []
+    for t in range(ep.length):
+        n = ep.point_count[t]
+        cam = invert(pose7_to_matrix(ep.cam_pose[t]))
+        pts = ep.point_cloud[t, :n, :3] @ cam[:3, :3].T + cam[:3, 3]
+        shares.append(visible_mask(pts, INTRINSICS, (0.05, 0.5)).mean())
+    return np.array(shares)
+
+
+def test_every_kept_point_projects_inside_the_image_with_depth_in_range():
+    (ep,) = generate(synthetic_spec(vao=VAO, placements=[{"cube": [0.05, 0.02, 0.0, 0.3]}]))
+    assert ep.meta.lineage.vao
+    assert np.all(in_view_share(ep) == 1.0)
+    assert ep.point_cloud.shape[1] == 256 and np.all(ep.point_count <= 256)
+
+
+def test_without_vao_some_points_lie_outside_the_view():
+    (ep,) = generate(synthetic_spec(placements=[{"cube": [0.05, 0.02, 0.0, 0.3]}]))
+    assert not ep.meta.lineage.vao
+    assert in_view_share(ep).min() < 0.9
+
+
+def test_the_camera_frame_cloud_is_the_base_cloud_seen_from_cam_pose():
+    (ep,) = generate(synthetic_spec(vao=VAO))
+    t, n = 12, ep.point_count[12]
+    T_base_cam = pose7_to_matrix(ep.cam_pose[t])
+    back = ep.point_cloud_cam[t, :n, :3] @ T_base_cam[:3, :3].T + T_base_cam[:3, 3]
+    np.testing.assert_allclose(back, ep.point_cloud[t, :n, :3], atol=1e-4)
+
+
+def test_fewer_visible_points_than_asked_are_padded_and_counted():
+    (ep,) = generate(synthetic_spec(vao=VAO, points=2048))
+    assert np.all(ep.point_count < 2048)
+    t = int(np.argmin(ep.point_count))
+    assert np.all(ep.point_cloud[t, ep.point_count[t] :] == 0.0)
+
+
+def test_zbuffer_removes_points_behind_a_nearer_surface():
+    cam = Intrinsics(width=100, height=100, fx=100.0, fy=100.0, cx=49.5, cy=49.5)
+    g = np.linspace(-0.2, 0.2, 60)
+    far = np.stack(np.meshgrid(g, g, [1.0]), -1).reshape(-1, 3)
+    h = np.linspace(-0.05, 0.05, 30)
+    near = np.stack(np.meshgrid(h, h, [0.5]), -1).reshape(-1, 3)
+    pts = np.concatenate([near, far])
+    kept = visible_points(pts, cam, (0.1, 2.0), "zbuffer", cell_px=4, margin_m=0.01)
+    is_far = kept >= len(near)
+    assert np.all(np.isin(np.arange(len(near)), kept)), "the near surface stays"
+    behind = np.all(np.abs(far[:, :2] / 1.0) < 0.05 / 0.5 * 0.9, axis=1)
+    kept_far = kept[is_far] - len(near)
+    assert not np.any(behind[kept_far]), "far points hidden by the near plane are dropped"
+    clear = np.any(np.abs(far[:, :2]) > 0.15, axis=1)
+    assert np.all(np.isin(np.flatnonzero(clear), kept_far)), "far points clear of the near plane stay"
+    assert len(visible_points(pts, cam, (0.1, 2.0), "none")) == len(pts)
+
+
+def test_fused_fill_adds_points_the_source_frame_did_not_see():
+    plain = generate(synthetic_spec(vao=VAO, points=2048))[0]
+    filled = generate(synthetic_spec(vao=VAO | {"fill": "fused"}, points=2048))[0]
+    assert np.all(filled.point_count >= plain.point_count)
+    assert filled.point_count.sum() > plain.point_count.sum()
+    assert np.all(in_view_share(filled) == 1.0)
