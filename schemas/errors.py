@@ -24,7 +24,7 @@ class InputError(ValueError):
         loc = ".".join(str(part) for part in first["loc"])
         msg = first["msg"].removeprefix("Value error, ")
         named = re.match(r"^([A-Za-z_][\w.]*): (.+)$", msg)
-        if not loc and named:
+        if named and (not loc or named.group(1).split(".")[0] == loc.split(".")[-1]):
             loc, msg = named.groups()
         field = ".".join(p for p in (prefix, loc) if p) or "<root>"
         return cls(file, field, msg)
