@@ -64,7 +64,7 @@ def test_a_placement_naming_an_unknown_object_is_refused(tmp_path):
     with pytest.raises(InputError) as err:
         read_spec(path)
     assert (
-        str(err.value) == f"{path}: placements: placements.0: unknown object 'mug' (known: ['cube', 'bin'])"
+        str(err.value) == f"{path}: placements.0: unknown object 'mug' (known: ['cube', 'bin'])"
     )
 
 
