@@ -44,15 +44,18 @@ def ee_trajectory() -> np.ndarray:
     return np.stack([translation(p) @ down for p in pos])
 
 
-def synthetic_episode(points_per_frame: int = 600, seed: int = 0) -> Episode:
+def synthetic_episode(
+    points_per_frame: int = 600, seed: int = 0, grid: int = 12, cube_points: int = 150
+) -> Episode:
+    """The toy episode; ``grid`` × ``grid`` table points and ``cube_points`` per cube set its density."""
     rng = np.random.default_rng(seed)
     T_ee = ee_trajectory()
     T = len(T_ee)
-    table = np.stack(np.meshgrid(np.linspace(0.2, 0.8, 12), np.linspace(-0.4, 0.4, 12), [0.0]), -1).reshape(
-        -1, 3
-    )
-    target = _cube(TARGET_CENTRE, 0.06, 150, rng)
-    obj_local = _cube(np.zeros(3), 0.04, 150, rng)
+    table = np.stack(
+        np.meshgrid(np.linspace(0.2, 0.8, grid), np.linspace(-0.4, 0.4, grid), [0.0]), -1
+    ).reshape(-1, 3)
+    target = _cube(TARGET_CENTRE, 0.06, cube_points, rng)
+    obj_local = _cube(np.zeros(3), 0.04, cube_points, rng)
     clouds = np.zeros((T, points_per_frame, 6), dtype=np.float32)
     for t in range(T):
         carry = T_ee[t] @ np.linalg.inv(T_ee[GRASP]) if t >= GRASP else np.eye(4)
@@ -65,7 +68,7 @@ def synthetic_episode(points_per_frame: int = 600, seed: int = 0) -> Episode:
     state = np.concatenate([T_ee[:, :3, 3], matrix_to_rot6d(T_ee[:, :3, :3]), gripper[:, None]], axis=1)
     action = np.concatenate([state[1:], state[-1:]]).astype(np.float32)
     T_cam = T_ee @ T_EE_CAM
-    count = len(table) + 300
+    count = len(table) + 2 * cube_points
     cam = clouds.copy()
     inv = np.linalg.inv(T_cam)
     cam[..., :3] = np.einsum("tij,tnj->tni", inv[:, :3, :3], clouds[..., :3]) + inv[:, None, :3, 3]

@@ -63,9 +63,7 @@ def test_a_placement_naming_an_unknown_object_is_refused(tmp_path):
     path.write_text(yaml.safe_dump(spec))
     with pytest.raises(InputError) as err:
         read_spec(path)
-    assert (
-        str(err.value) == f"{path}: placements.0: unknown object 'mug' (known: ['cube', 'bin'])"
-    )
+    assert str(err.value) == f"{path}: placements.0: unknown object 'mug' (known: ['cube', 'bin'])"
 
 
 def test_a_vao_camera_without_intrinsics_is_refused(tmp_path):
