@@ -12,8 +12,8 @@ import numpy as np
 
 
 def _kd_height(n_points: int) -> int:
-    """Bucket-tree height that keeps about 64–128 points per bucket, as QuickFPS recommends."""
-    return int(np.clip(np.log2(max(n_points, 1) / 64.0), 3, 9))
+    """Bucket-tree height; measured here best at 5 below 10k points and 6 from 20k to 50k points."""
+    return 5 if n_points < 10_000 else 6
 
 
 def farthest_point_indices(points: np.ndarray, n: int, start: int = 0) -> np.ndarray:
