@@ -1,0 +1,81 @@
+"""Ingest speed: frames/s from a 640×480 session folder to a stored episode (4096 points per frame).
+
+Goal: ≥ 60 frames/s on one core (twice the L515's 30 fps). Also compares the farthest-point-sampling
+libraries on the same points: fpsample's QuickFPS (what UMIGen uses) vs Open3D's legacy
+``farthest_point_down_sample``. Run pinned to one core: ``taskset -c 0 .venv/bin/python bench/ingest.py``.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from storage import materialise
+from umigen.calibration import IngestOptions, calibrate_session
+from umigen.example import make_example_sessions
+from umigen.geometry import farthest_point_indices
+from umigen.io.session_folder import read_session
+
+
+def stage_times(session: Path, points: int) -> dict[str, float]:
+    rec = read_session(session)
+    n = rec.num_frames
+    t0 = time.perf_counter()
+    for i in range(n):
+        rec.depth_m(i)
+        if rec.has_color():
+            rec.color(i)
+    t_decode = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ep = calibrate_session(rec, options=IngestOptions(points=points))
+    t_cal = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        materialise(d, [ep])
+        t_write = time.perf_counter() - t0
+    return {"frames": n, "decode": t_decode, "calibrate": t_cal, "write": t_write}
+
+
+def fps_comparison(repeats: int = 5) -> None:
+    import open3d as o3d
+
+    rng = np.random.default_rng(0)
+    for m in (5_000, 20_000, 50_000):
+        pts = rng.random((m, 3))
+        q, o = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            farthest_point_indices(pts, 1024)
+            q.append(time.perf_counter() - t0)
+            pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+            t0 = time.perf_counter()
+            pcd.farthest_point_down_sample(1024)
+            o.append(time.perf_counter() - t0)
+        qm, om = statistics.median(q) * 1e3, statistics.median(o) * 1e3
+        print(f"  FPS {m:6d} → 1024: fpsample {qm:6.1f} ms   Open3D legacy {om:6.1f} ms   (×{om / qm:.1f})")
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory() as d:
+        (session,) = make_example_sessions(Path(d), n_demos=1)
+        runs = [stage_times(session, 4096) for _ in range(3)]
+    n = runs[0]["frames"]
+    total = statistics.median(r["calibrate"] + r["write"] for r in runs)
+    decode = statistics.median(r["decode"] for r in runs)
+    print(f"ingest, 640×480 depth + colour, 4096 points per frame, {n} frames (median of {len(runs)})")
+    print(f"  PNG decode alone      : {n / decode:6.1f} frames/s")
+    print(
+        f"  session → stored      : {n / total:6.1f} frames/s  (goal ≥ 60 on one core; ×{n / total / 30:.2f} the camera's 30 fps)"
+    )
+    fps_comparison()
+
+
+if __name__ == "__main__":
+    main()
