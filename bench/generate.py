@@ -4,8 +4,8 @@ DemoGen's figures, measured on this machine with its own generator (``demogen.py
 loop takes about 13 ms per demo (≈ 8,000 frames/s) and writing its zarr + hdf5 output about 70 ms more
 per demo (≈ 1,200 frames/s end to end). Printed here: frames/s of UMIGen's loop alone and end to end
 into Lance, VAO off, with the ratios to those figures; and ms per frame with VAO on (20k points in →
-1024 out; plain and zbuffer; exact FPS vs the shared per-source-frame FPS ordering), with the
-sample quality of the shared ordering as the coverage radius relative to exact FPS.
+1024 out; plain and zbuffer; exact FPS vs FPS after a voxel thinning shared by every variant), with the
+voxel sampler's quality as its coverage radius relative to exact FPS.
 
 Run: ``.venv/bin/python bench/generate.py`` (medians of ``--repeats`` runs).
 """
@@ -90,7 +90,7 @@ def bench_vao_on(repeats: int, variants: int) -> None:
     print(f"VAO on, {ep.point_count[0]} points in → 1024, {variants} variants × {ep.length} frames")
     results = {}
     for occlusion in ("none", "zbuffer"):
-        for sampler in ("exact", "reuse"):
+        for sampler in ("exact", "voxel"):
             spec = synthetic_spec(
                 vao=vao | {"occlusion": occlusion, "sampler": sampler}, placements=placements, points=1024
             )
@@ -103,27 +103,29 @@ def bench_vao_on(repeats: int, variants: int) -> None:
             ms = t * 1e3 / (len(vs) * ep.length)
             print(f"  occlusion={occlusion:7s} sampler={sampler:5s}: {ms:6.2f} ms/frame (goal ≤ 2)")
     print(
-        f"  shared-ordering sample quality: coverage radius / exact FPS's = {sample_quality(ep):.2f} (median over frames)"
+        f"  voxel sampler quality: coverage radius / exact FPS's = {sample_quality(ep):.2f} (median over frames; 1 = as good)"
     )
 
 
-def sample_quality(ep) -> float:
-    """Coverage radius of the shared-ordering sample over a frame's visible set, relative to exact FPS."""
-    from umigen.generation.vao import sample_visible, visible_points
-    from umigen.geometry import farthest_point_indices, invert, pose7_to_matrix
+def sample_quality(ep, voxel_m: float = 0.004) -> float:
+    """Coverage radius of the voxel sampler's output over a frame's visible set, relative to exact FPS."""
+    from umigen.generation.vao import visible_points
+    from umigen.geometry import farthest_point_indices, invert, pose7_to_matrix, voxel_downsample_indices
 
     ratios = []
     for t in range(0, ep.length, 3):
         m = ep.point_count[t]
         xyz = ep.point_cloud[t, :m, :3].astype(np.float64)
         T_cam_base = invert(pose7_to_matrix(ep.cam_pose[t]))
-        vis = visible_points(xyz @ T_cam_base[:3, :3].T + T_cam_base[:3, 3], INTRINSICS, (0.05, 0.6))
+        cam = xyz @ T_cam_base[:3, :3].T + T_cam_base[:3, 3]
+        vis = visible_points(cam, INTRINSICS, (0.05, 0.6))
         if len(vis) <= 1024:
             continue
-        order = farthest_point_indices(xyz, min(m, 8 * 1024))
         exact = vis[farthest_point_indices(xyz[vis], 1024)]
-        shared = sample_visible(vis, 1024, xyz, order)
-        ratios.append(coverage_radius(xyz[vis], xyz[shared]) / coverage_radius(xyz[vis], xyz[exact]))
+        keep = voxel_downsample_indices(xyz, voxel_m)
+        kvis = keep[visible_points(cam[keep], INTRINSICS, (0.05, 0.6))]
+        thinned = kvis[farthest_point_indices(xyz[kvis], 1024)]
+        ratios.append(coverage_radius(xyz[vis], xyz[thinned]) / coverage_radius(xyz[vis], xyz[exact]))
     return float(np.median(ratios))
 
 

@@ -137,9 +137,11 @@ class VaoSpec(BaseModel):
     fill: Literal["none", "fused"] = Field(
         default="none", description="'fused': add what the source camera saw in other frames, if visible now"
     )
-    sampler: Literal["exact", "reuse"] = Field(
-        default="reuse", description="'reuse': one FPS ordering per source frame serves every variant"
+    sampler: Literal["exact", "voxel"] = Field(
+        default="exact",
+        description="'voxel': thin each source frame once on a voxel grid shared by every variant, then FPS",
     )
+    voxel_m: float = Field(default=0.004, gt=0, description="voxel size of the 'voxel' sampler")
 
 
 class GenerationSpec(BaseModel):

@@ -17,12 +17,15 @@ from umigen.generation.fused import fused_scene
 from umigen.generation.plan import robot_motions
 from umigen.generation.segments import OBJECT, ROBOT, STATIC, attach_frames, segment_labels
 from umigen.generation.sources import SourceEpisode
-from umigen.generation.vao import sample_visible, visible_points
+from umigen.generation.vao import visible_subsets
 from umigen.generation.variants import Variant, object_motion
-from umigen.geometry import farthest_point_indices, invert, matrix_to_pose7, pose7_to_matrix
-
-REUSE_MIN_BATCH = 4
-REUSE_PREFIX_FACTOR = 8
+from umigen.geometry import (
+    farthest_point_indices,
+    invert,
+    matrix_to_pose7,
+    pose7_to_matrix,
+    voxel_downsample_indices,
+)
 
 
 def segment_motions(R: np.ndarray, X: list[np.ndarray]) -> np.ndarray:
@@ -122,7 +125,6 @@ def generate_variants(
     M = segment_motions(R, X)
     grip_box = Box.from_corners(spec.gripper_box_cam) if spec.gripper_box_cam else None
     labels = segment_labels(ann, src, spec.rest, grip_box)
-    xyz = move_points(ep.point_cloud[..., :3], labels, M)
     rgb = ep.point_cloud[..., 3:]
     state = _transform_vectors(ep.agent_pos, R, spec.state.position, spec.state.rotation6d, True)
     action = generated_actions(src, ann, R, spec)
@@ -130,10 +132,12 @@ def generate_variants(
     ee = matrix_to_pose7(R @ src.T_base_ee).astype(np.float32) if src.oriented else None
     vao = spec.vao.enabled
     if vao:
-        clouds, counts = _vao_clouds(src, ann, labels, xyz, M, T_cam, spec, intrinsics, len(variants))
+        clouds, counts = _vao_clouds(src, ann, labels, M, T_cam, spec, intrinsics)
     elif spec.points != N:
+        xyz = move_points(ep.point_cloud[..., :3], labels, M)
         clouds, counts = _resampled(xyz, rgb, ep.point_count, spec.points)
     else:
+        xyz = move_points(ep.point_cloud[..., :3], labels, M)
         clouds = np.concatenate([xyz, np.broadcast_to(rgb, (*xyz.shape[:3], 3))], axis=-1).astype(np.float32)
         counts = np.broadcast_to(ep.point_count, (len(variants), T)).copy()
     out = []
@@ -205,12 +209,10 @@ def _vao_clouds(
     src: SourceEpisode,
     ann: Annotation,
     labels: np.ndarray,
-    xyz: np.ndarray,
     M: np.ndarray,
     T_cam: np.ndarray | None,
     spec: GenerationSpec,
     intrinsics: Intrinsics | None,
-    B: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(B, T, n, 6) visible clouds and (B, T) kept counts."""
     vao, n, ep = spec.vao, spec.points, src.episode
@@ -220,28 +222,30 @@ def _vao_clouds(
         )
     if intrinsics is None:
         raise ValueError("vao.intrinsics: required (neither the spec nor the source episode gives them)")
-    T = ep.length
+    B, T = M.shape[:2]
     fused = fused_scene(ann, src, labels, attach_frames(ann, spec.rest)) if vao.fill == "fused" else None
     clouds = np.zeros((B, T, n, 6), dtype=np.float32)
     counts = np.zeros((B, T), dtype=np.int32)
     T_cam_base = invert(T_cam)
     for t in range(T):
         m = int(ep.point_count[t])
-        rgb = ep.point_cloud[t, :m, 3:]
-        extra_xyz, extra_rgb = fused.at(t, M[:, t]) if fused is not None else (None, None)
-        order = None
-        if vao.sampler == "reuse" and B >= REUSE_MIN_BATCH and extra_xyz is None:
-            order = farthest_point_indices(ep.point_cloud[t, :m, :3], min(m, REUSE_PREFIX_FACTOR * n))
-        for b in range(B):
-            pts, col = xyz[b, t, :m], rgb
-            if extra_xyz is not None:
-                pts, col = np.concatenate([pts, extra_xyz[b]]), np.concatenate([rgb, extra_rgb])
-            cam = pts @ T_cam_base[b, t, :3, :3].T + T_cam_base[b, t, :3, 3]
-            vis = visible_points(
-                cam, intrinsics, vao.depth_range_m, vao.occlusion, vao.zbuffer_cell_px, vao.zbuffer_margin_m
-            )
-            idx = sample_visible(vis, n, pts, order)
-            clouds[b, t, : len(idx), :3] = pts[idx]
+        keep = np.arange(m)
+        if vao.sampler == "voxel":
+            keep = voxel_downsample_indices(ep.point_cloud[t, :m, :3], vao.voxel_m)
+        rgb = ep.point_cloud[t, keep, 3:]
+        moved = move_points(ep.point_cloud[t, keep, :3][None], labels[t, keep][None], M[:, t, None])[:, 0]
+        col = rgb
+        if fused is not None:
+            extra_xyz, extra_rgb = fused.at(t, M[:, t])
+            moved, col = np.concatenate([moved, extra_xyz], axis=1), np.concatenate([rgb, extra_rgb])
+        R_cb, t_cb = T_cam_base[:, t, :3, :3], T_cam_base[:, t, None, :3, 3]
+        cam = np.einsum("bij,bkj->bki", R_cb, moved) + t_cb
+        subsets = visible_subsets(
+            cam, intrinsics, vao.depth_range_m, vao.occlusion, vao.zbuffer_cell_px, vao.zbuffer_margin_m
+        )
+        for b, vis in enumerate(subsets):
+            idx = vis[farthest_point_indices(moved[b, vis], n)]
+            clouds[b, t, : len(idx), :3] = moved[b, idx]
             clouds[b, t, : len(idx), 3:] = col[idx]
             counts[b, t] = len(idx)
     return clouds, counts

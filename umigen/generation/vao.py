@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from schemas.camera import Intrinsics
-from umigen.geometry import farthest_point_indices, project_points
+from umigen.geometry import project_points, visible_mask
 
 
 def zbuffer_mask(
@@ -34,36 +34,24 @@ def visible_points(
     margin_m: float = 0.01,
 ) -> np.ndarray:
     """Indices (K,) of the camera-frame points (M, 3) the camera sees."""
-    uv, z = project_points(points_cam, intrinsics)
-    near, far = depth_range_m
-    with np.errstate(invalid="ignore"):
-        keep = (
-            (z > 0)
-            & (z >= near)
-            & (z <= far)
-            & (uv[:, 0] >= 0)
-            & (uv[:, 0] < intrinsics.width)
-            & (uv[:, 1] >= 0)
-            & (uv[:, 1] < intrinsics.height)
-        )
-    idx = np.flatnonzero(keep)
-    if occlusion == "zbuffer" and idx.size:
-        idx = idx[zbuffer_mask(uv[idx], z[idx], intrinsics, cell_px, margin_m)]
-    return idx
+    return visible_subsets(points_cam[None], intrinsics, depth_range_m, occlusion, cell_px, margin_m)[0]
 
 
-def sample_visible(visible: np.ndarray, n: int, xyz: np.ndarray, order: np.ndarray | None) -> np.ndarray:
-    """``n`` indices among ``visible`` (sorted indices into ``xyz`` (M, 3)).
-
-    With ``order`` (a farthest-point ordering of all M points, computed once per source frame), the
-    first ``n`` visible points in that order are taken; otherwise exact FPS runs on the visible set.
-    """
-    if len(visible) <= n:
-        return visible
-    if order is not None:
-        seen = np.zeros(len(xyz), dtype=bool)
-        seen[visible] = True
-        picked = order[seen[order]][:n]
-        if len(picked) == n:
-            return picked
-    return visible[farthest_point_indices(xyz[visible], n)]
+def visible_subsets(
+    points_cam: np.ndarray,
+    intrinsics: Intrinsics,
+    depth_range_m: tuple[float, float],
+    occlusion: str = "none",
+    cell_px: int = 4,
+    margin_m: float = 0.01,
+) -> list[np.ndarray]:
+    """Per batch row, the indices of the camera-frame points (B, M, 3) the camera sees."""
+    masks = visible_mask(points_cam, intrinsics, depth_range_m)
+    out = []
+    for b, mask in enumerate(masks):
+        idx = np.flatnonzero(mask)
+        if occlusion == "zbuffer" and idx.size:
+            uv, z = project_points(points_cam[b, idx], intrinsics)
+            idx = idx[zbuffer_mask(uv, z, intrinsics, cell_px, margin_m)]
+        out.append(idx)
+    return out
