@@ -100,3 +100,14 @@ class Annotation(BaseModel):
 
     def object(self, name: str) -> ObjectLabel:
         return next(o for o in self.objects if o.name == name)
+
+
+class AnnotationSet(BaseModel):
+    """The saved artefact: one annotation per source episode (a JSON file a person can edit)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    annotations: list[Annotation]
+
+    def for_episode(self, episode_id: str) -> Annotation | None:
+        return next((a for a in self.annotations if a.episode_id == episode_id), None)

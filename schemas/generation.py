@@ -144,6 +144,23 @@ class VaoSpec(BaseModel):
     voxel_m: float = Field(default=0.004, gt=0, description="voxel size of the 'voxel' sampler")
 
 
+class AnnotationSource(BaseModel):
+    """Where stages and object boxes come from when the spec does not give them by hand."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    file: str | None = Field(default=None, description="a saved AnnotationSet JSON (umigen annotate)")
+    auto: bool = Field(default=False, description="find them from gripper events and the first frame")
+    threshold_m: float = Field(default=0.06, gt=0, description="auto: end-effector-to-object distance")
+    closed_when: Literal["low", "high"] = Field(default="low", description="auto: gripper signal when closed")
+
+    @model_validator(mode="after")
+    def _one(self) -> AnnotationSource:
+        if (self.file is None) == (not self.auto):
+            raise ValueError("give exactly one of file or auto: true")
+        return self
+
+
 class GenerationSpec(BaseModel):
     """DESIGN.md §5."""
 
@@ -160,8 +177,11 @@ class GenerationSpec(BaseModel):
     gripper_box_cam: Corners | None = Field(
         default=None, description="rest: static — points in this camera-frame box are the gripper's own"
     )
-    objects: list[ObjectSpec] = Field(min_length=1)
-    stages: list[StageSpec] = Field(min_length=1)
+    objects: list[ObjectSpec] = Field(default_factory=list)
+    stages: list[StageSpec] = Field(default_factory=list)
+    annotation: AnnotationSource | None = Field(
+        default=None, description="instead of objects + stages: a saved annotation file, or automatic"
+    )
     placements: list[dict[str, list[float]]] = Field(min_length=1)
     perturbations: PerturbationSpec = PerturbationSpec()
     replan: Literal["linear", "stepwise"] = "linear"
@@ -180,6 +200,14 @@ class GenerationSpec(BaseModel):
 
     @model_validator(mode="after")
     def _names(self) -> GenerationSpec:
+        if self.annotation is not None:
+            if self.objects or self.stages:
+                raise ValueError("annotation: give either objects + stages or an annotation, not both")
+            return self._common()
+        if not self.objects:
+            raise ValueError("objects: List should have at least 1 item (or give an annotation)")
+        if not self.stages:
+            raise ValueError("stages: List should have at least 1 item (or give an annotation)")
         names = [o.name for o in self.objects]
         if len(set(names)) != len(names):
             raise ValueError(f"objects: names must be unique, got {names}")
@@ -192,6 +220,9 @@ class GenerationSpec(BaseModel):
             for name in placement:
                 if name not in names:
                     raise ValueError(f"placements.{i}: unknown object {name!r} (known: {names})")
+        return self._common()
+
+    def _common(self) -> GenerationSpec:
         if self.vao.enabled and self.vao.camera is None:
             raise ValueError("vao.camera: required when vao is enabled")
         if (

@@ -12,7 +12,7 @@ from pathlib import Path
 import yaml
 from pydantic import ValidationError
 
-from schemas.annotation import Annotation
+from schemas.annotation import Annotation, AnnotationSet
 from schemas.camera import Intrinsics
 from schemas.episode import Episode
 from schemas.errors import InputError
@@ -21,6 +21,7 @@ from umigen.generation.annotate import annotation_from_spec
 from umigen.generation.sources import SourceEpisode, load_sources
 from umigen.generation.synthesize import generate_variants
 from umigen.generation.variants import Variant, expand_variants
+from umigen.segmentation.auto import auto_annotation
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,10 +78,72 @@ def load_job(spec_path: Path | str, spec: GenerationSpec | None = None) -> Gener
     sources = load_sources(spec, spec_path)
     if not sources:
         raise InputError(spec_path, "source", "no source episodes selected")
-    annotations = [annotation_from_spec(spec, i, len(sources), s, spec_path) for i, s in enumerate(sources)]
-    job = GenerationJob(spec, spec_path, spec_hash(spec), sources, annotations, expand_variants(spec))
+    annotations = annotate_sources(spec, sources, spec_path)
+    names = [o.name for o in annotations[0].objects]
+    for ann in annotations[1:]:
+        if [o.name for o in ann.objects] != names:
+            raise InputError(
+                spec_path, "annotation", f"episode {ann.episode_id} labels other objects than {names}"
+            )
+    for i, placement in enumerate(spec.placements):
+        unknown = [n for n in placement if n not in names]
+        if unknown:
+            raise InputError(spec_path, f"placements.{i}", f"unknown object {unknown[0]!r} (known: {names})")
+    job = GenerationJob(spec, spec_path, spec_hash(spec), sources, annotations, expand_variants(spec, names))
     _check_generable(job)
     return job
+
+
+def annotate_sources(spec: GenerationSpec, sources: list[SourceEpisode], spec_path: Path) -> list[Annotation]:
+    """One annotation per source: by hand (objects + stages), from a saved file, or automatic."""
+    src = spec.annotation
+    if src is None:
+        return [annotation_from_spec(spec, i, len(sources), s, spec_path) for i, s in enumerate(sources)]
+    if src.auto:
+        out = []
+        for s in sources:
+            try:
+                out.append(
+                    auto_annotation(s.episode, threshold_m=src.threshold_m, closed_when=src.closed_when)
+                )
+            except ValueError as err:
+                raise InputError(
+                    spec_path, "annotation.auto", f"episode {s.episode.meta.episode_id}: {err}"
+                ) from None
+        return out
+    path = Path(src.file) if Path(src.file).is_absolute() else spec_path.parent / src.file
+    saved = read_annotations(path)
+    out = []
+    for s in sources:
+        ann = saved.for_episode(s.episode.meta.episode_id)
+        if ann is None:
+            raise InputError(path, "annotations", f"no annotation of episode {s.episode.meta.episode_id}")
+        if ann.length != s.episode.length:
+            raise InputError(
+                path,
+                "annotations",
+                f"{ann.episode_id} is annotated for {ann.length} frames, has {s.episode.length}",
+            )
+        out.append(ann)
+    return out
+
+
+def read_annotations(path: Path) -> AnnotationSet:
+    """Parse a saved annotation file; errors name the file and the field."""
+    if not path.is_file():
+        raise InputError(path, "<file>", "annotation file not found")
+    try:
+        return AnnotationSet.model_validate_json(path.read_text())
+    except ValidationError as err:
+        raise InputError.from_validation(path, err) from None
+
+
+def write_annotations(path: Path, annotations: list[Annotation]) -> Path:
+    """Save annotations as the editable JSON artefact, atomically."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(AnnotationSet(annotations=annotations).model_dump_json(indent=2))
+    tmp.replace(path)
+    return path
 
 
 def _check_generable(job: GenerationJob) -> None:

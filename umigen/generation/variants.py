@@ -26,17 +26,18 @@ class Variant:
     offsets: dict[str, tuple[float, float, float, float]]
 
 
-def expand_variants(spec: GenerationSpec) -> list[Variant]:
-    """Every placement × perturbation of ``spec``, in placement-major order."""
+def expand_variants(spec: GenerationSpec, names: list[str] | None = None) -> list[Variant]:
+    """Every placement × perturbation of ``spec`` for objects ``names`` (default: the spec's objects)."""
+    names = names if names is not None else [o.name for o in spec.objects]
     grid = [(0, 0)] if spec.perturbations.count == 1 else GRID_3X3
     s = spec.perturbations.spacing_m
     out = []
     for pid, placement in enumerate(spec.placements):
         for qid, (gx, gy) in enumerate(grid):
             offsets = {}
-            for obj in spec.objects:
-                d = [*placement.get(obj.name, [0.0, 0.0, 0.0]), 0.0]
-                offsets[obj.name] = (d[0] + gx * s, d[1] + gy * s, d[2], d[3])
+            for name in names:
+                d = [*placement.get(name, [0.0, 0.0, 0.0]), 0.0]
+                offsets[name] = (d[0] + gx * s, d[1] + gy * s, d[2], d[3])
             out.append(Variant(pid, qid, offsets))
     return out
 

@@ -1,4 +1,4 @@
-"""One small example session per test session (320×240, a few seconds to ray-cast)."""
+"""Fixtures shared by every test folder: one small example session per test session (320×240)."""
 
 from __future__ import annotations
 

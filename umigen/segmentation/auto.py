@@ -1,0 +1,138 @@
+"""Automatic annotation: stages from gripper events, objects from the first frame's cloud.
+
+- **Objects**: the table is the dominant plane (RANSAC, Open3D ``segment_plane``); points well above it
+  are clustered (DBSCAN, Open3D ``cluster_dbscan``); clusters on the end-effector at the first frame (the
+  gripper's own fingers) are dropped. The manipulated object is the cluster nearest the end-effector
+  when the gripper closes, the target the one nearest it when the gripper opens again.
+- **Stages**: the gripper's close and open events, widened by an end-effector-to-object distance
+  threshold: the grasp skill runs from the first frame of the approach that stays within the threshold
+  of the object until the end-effector leaves that neighbourhood of the object's first position; the
+  place skill runs from the first frame of the approach that stays within the threshold of the target
+  until the end. Motion stages fill the rest.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+import open3d as o3d
+
+from schemas.annotation import Annotation, Box, ObjectLabel, Stage
+from schemas.episode import Episode
+from umigen.geometry import pose7_to_matrix
+
+PLANE_DISTANCE_M = 0.005
+ABOVE_PLANE_M = 0.006
+CLUSTER_EPS_M = 0.025
+CLUSTER_MIN_POINTS = 8
+BOX_MARGIN_M = 0.01
+FINGER_RADIUS_M = 0.06
+
+
+def gripper_events(
+    gripper: np.ndarray, closed_when: Literal["low", "high"] = "low"
+) -> tuple[int, int | None]:
+    """``(close, open)``: the first frame the gripper is closed, and the first frame after it open again."""
+    g = np.asarray(gripper, dtype=np.float64)
+    span = g.max() - g.min()
+    if span <= 0:
+        raise ValueError("the gripper never changes: no grasp to annotate")
+    closed = (g - g.min()) / span < 0.5 if closed_when == "low" else (g - g.min()) / span > 0.5
+    if closed[0]:
+        raise ValueError("the gripper is closed at the first frame")
+    close = int(np.argmax(closed))
+    reopened = np.flatnonzero(~closed[close:])
+    return close, (close + int(reopened[0])) if reopened.size else None
+
+
+def detect_objects(
+    points: np.ndarray, ee_xyz: np.ndarray, close: int, open_: int | None
+) -> list[ObjectLabel]:
+    """Manipulated (and target) object boxes from a first-frame cloud (N, 3) in the base frame.
+
+    ``ee_xyz`` (T, 3) is the end-effector trajectory; ``close``/``open_`` the gripper event frames.
+    """
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
+    o3d.utility.random.seed(0)
+    plane, _ = pcd.segment_plane(PLANE_DISTANCE_M, 3, 500)
+    a, b, c, d = plane
+    if c < 0:
+        a, b, c, d = -a, -b, -c, -d
+    height = (points @ np.array([a, b, c]) + d) / np.linalg.norm([a, b, c])
+    above = np.flatnonzero(height > ABOVE_PLANE_M)
+    if above.size == 0:
+        raise ValueError("no points above the table plane in the first frame")
+    sub = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[above].astype(np.float64)))
+    labels = np.asarray(sub.cluster_dbscan(CLUSTER_EPS_M, CLUSTER_MIN_POINTS))
+    clusters = [above[labels == k] for k in range(labels.max() + 1)]
+    clusters = [c for c in clusters if np.linalg.norm(points[c].mean(0) - ee_xyz[0]) > FINGER_RADIUS_M]
+    if not clusters:
+        raise ValueError("no object clusters above the table in the first frame")
+
+    def nearest(frame: int, exclude: set[int]) -> int:
+        dist = [
+            np.inf if i in exclude else np.linalg.norm(points[c].mean(0)[:2] - ee_xyz[frame, :2])
+            for i, c in enumerate(clusters)
+        ]
+        return int(np.argmin(dist))
+
+    out = []
+    grasped = nearest(close, set())
+    out.append(_label("object", "manipulated", points[clusters[grasped]], height[clusters[grasped]]))
+    if open_ is not None and len(clusters) > 1:
+        target = nearest(open_, {grasped})
+        out.append(_label("target", "target", points[clusters[target]], height[clusters[target]]))
+    return out
+
+
+def _label(name: str, role: str, pts: np.ndarray, height: np.ndarray) -> ObjectLabel:
+    lo, hi = pts.min(0) - BOX_MARGIN_M, pts.max(0) + BOX_MARGIN_M
+    lo[2] = pts[:, 2].min() - (height.min() - ABOVE_PLANE_M * 0.5)
+    return ObjectLabel(name=name, role=role, box=Box(min=tuple(lo), max=tuple(hi)))
+
+
+def _approach_start(dist: np.ndarray, event: int, threshold: float) -> int:
+    """First frame of the run up to ``event`` during which ``dist`` stays within ``threshold``."""
+    outside = np.flatnonzero(dist[: event + 1] > threshold)
+    return int(outside[-1]) + 1 if outside.size else 0
+
+
+def detect_stages(
+    ee_xyz: np.ndarray, objects: list[ObjectLabel], close: int, open_: int | None, threshold_m: float
+) -> list[Stage]:
+    """Motion / skill stages around the gripper events (see the module docstring)."""
+    T = len(ee_xyz)
+    obj = objects[0]
+    centre = (np.asarray(obj.box.min) + np.asarray(obj.box.max)) / 2
+    dist = np.linalg.norm(ee_xyz - centre, axis=1)
+    s1 = _approach_start(dist, close, threshold_m)
+    left = np.flatnonzero(dist[close:] > threshold_m)
+    e1 = close + int(left[0]) if left.size else T
+    stages = []
+    if s1 > 0:
+        stages.append(Stage(kind="motion", start=0, end=s1))
+    stages.append(Stage(kind="skill", start=s1, end=e1, object=obj.name, grasp_frame=close))
+    if e1 < T and len(objects) > 1 and open_ is not None:
+        tgt = objects[1]
+        tc = (np.asarray(tgt.box.min) + np.asarray(tgt.box.max)) / 2
+        tdist = np.linalg.norm(ee_xyz[:, :2] - tc[:2], axis=1)
+        s2 = max(_approach_start(tdist, open_, threshold_m), e1 + 1)
+        stages.append(Stage(kind="motion", start=e1, end=s2))
+        stages.append(Stage(kind="skill", start=s2, end=T, object=tgt.name))
+    elif e1 < T:
+        stages.append(Stage(kind="motion", start=e1, end=T))
+    return stages
+
+
+def auto_annotation(
+    ep: Episode, *, threshold_m: float = 0.06, closed_when: Literal["low", "high"] = "low"
+) -> Annotation:
+    """Annotate an episode with ``ee_pose`` and ``gripper`` from its data alone."""
+    if ep.ee_pose is None or ep.gripper is None:
+        raise ValueError(f"episode {ep.meta.episode_id}: automatic annotation needs ee_pose and gripper")
+    ee_xyz = pose7_to_matrix(ep.ee_pose)[:, :3, 3]
+    close, open_ = gripper_events(ep.gripper, closed_when)
+    objects = detect_objects(ep.point_cloud[0, : ep.point_count[0], :3], ee_xyz, close, open_)
+    stages = detect_stages(ee_xyz, objects, close, open_, threshold_m)
+    return Annotation(episode_id=ep.meta.episode_id, length=ep.length, stages=stages, objects=objects)
