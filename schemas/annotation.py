@@ -84,9 +84,8 @@ class Annotation(BaseModel):
         for i, stage in enumerate(self.stages):
             if stage.start != expected:
                 what = "overlap" if stage.start < expected else "leave a gap"
-                raise ValueError(
-                    f"stages {i - 1} and {i} {what}: stage {i} starts at {stage.start}, expected {expected}"
-                )
+                pair = f"stages {i - 1} and {i} {what}" if i else "stage 0 must start at frame 0"
+                raise ValueError(f"{pair}: stage {i} starts at {stage.start}, expected {expected}")
             expected = stage.end
         if expected != self.length:
             raise ValueError(f"stages end at frame {expected} but the episode has {self.length} frames")

@@ -54,7 +54,7 @@ def test_an_edited_annotation_with_a_gap_is_refused(episode, tmp_path):
     path = write_annotations(tmp_path / "annotations.json", [auto_annotation(episode)])
     text = path.read_text().replace('"start": 0', '"start": 1', 1)
     path.write_text(text)
-    with pytest.raises(InputError, match=r"annotations.json: annotations.0: stages -1 and 0 leave a gap"):
+    with pytest.raises(InputError, match=r"annotations.json: annotations.0: stage 0 must start at frame 0"):
         read_annotations(path)
 
 
