@@ -3,7 +3,9 @@
 Thinning works on the pixel grid first: where one pixel's footprint at the nearest kept depth is far
 below the voxel size, every ``stride``-th pixel already holds a point in each voxel, so deprojecting
 all pixels would only feed the voxel grid duplicates. The stride keeps the footprint of a stride cell
-at the near range under half a voxel.
+at the near range under half a voxel. When the voxel grid still leaves more than twice the wanted
+points, the voxel grows once (by the square root of the excess, as surface points scale with 1/v²) so
+that about ``THIN_TARGET`` × the wanted count reach farthest-point sampling, which dominates the cost.
 """
 
 from __future__ import annotations
@@ -11,7 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from schemas.camera import Intrinsics
-from umigen.geometry import deproject_depth, sample_points
+from umigen.geometry import deproject_depth, farthest_point_indices, voxel_downsample_indices
+
+THIN_TARGET = 1.5
 
 
 def pixel_stride(intrinsics: Intrinsics, near_m: float, voxel_m: float) -> int:
@@ -48,4 +52,15 @@ def frame_cloud(
         intrinsics = sub
     xyz, pix = deproject_depth(depth_m, intrinsics, depth_range_m)
     rgb = color.reshape(-1, 3)[pix].astype(np.float32) if color is not None else np.zeros_like(xyz)
-    return sample_points(np.concatenate([xyz, rgb], axis=1), points, voxel_m)
+    keep = voxel_downsample_indices(xyz, voxel_m) if voxel_m > 0 else np.arange(len(xyz))
+    if len(keep) > 2 * points:
+        grown = voxel_m * np.sqrt(len(keep) / (THIN_TARGET * points))
+        coarser = voxel_downsample_indices(xyz, grown)
+        keep = coarser if len(coarser) >= points else keep
+    if len(keep) < points:
+        keep = np.arange(len(xyz))
+    chosen = keep[farthest_point_indices(xyz[keep], points)]
+    out = np.zeros((points, 6), dtype=np.float32)
+    out[: len(chosen), :3] = xyz[chosen]
+    out[: len(chosen), 3:] = rgb[chosen]
+    return out, len(chosen)
