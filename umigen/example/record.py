@@ -122,6 +122,12 @@ def _mesh_poses(demo: Demonstration, t: np.ndarray, layout: Layout) -> np.ndarra
     return np.concatenate([static, demo.T_base_kiwi(t)[:, None], fingers], axis=1)
 
 
+def _T_odom_tracker(demo: Demonstration, t: np.ndarray, calib: dict[str, np.ndarray]) -> np.ndarray:
+    """True ``T_odom_tracker`` (N, 4, 4) at times ``t`` (N,): ``T_base_odom^-1 T_base_ee T_tracker_ee^-1``."""
+    T_base_tracker = compose(demo.T_base_ee(t), invert(calib["T_tracker_ee"]))
+    return compose(invert(calib["T_base_odom"]), T_base_tracker)
+
+
 def _aabb(mesh: Mesh, T_base_mesh: np.ndarray) -> np.ndarray:
     pts = apply(T_base_mesh, mesh.vertices)
     return np.stack([pts.min(axis=0), pts.max(axis=0)])
@@ -137,8 +143,7 @@ def _ground_truth(
 ) -> GroundTruth:
     F = len(t_frames)
     poses = _mesh_poses(demo, t_frames, layout)
-    T_base_ee = demo.T_base_ee(t_frames)
-    T_odom_tracker = compose(invert(calib["T_base_odom"]), compose(T_base_ee, invert(calib["T_tracker_ee"])))
+    T_odom_tracker = _T_odom_tracker(demo, t_frames, calib)
     T_base_cam = compose(calib["T_base_odom"], compose(T_odom_tracker, calib["T_tracker_cam"]))
     event_times = np.array([demo.time_of(e) for e in _EVENTS])
     frame_of = dict(zip(_EVENTS, np.searchsorted(t_frames, event_times - 1e-9), strict=True))
@@ -146,7 +151,7 @@ def _ground_truth(
     return GroundTruth(
         frame_timestamps_s=t_frames,
         T_odom_tracker=T_odom_tracker,
-        T_base_ee=T_base_ee,
+        T_base_ee=compose(calib["T_base_odom"], compose(T_odom_tracker, calib["T_tracker_ee"])),
         T_base_cam=T_base_cam,
         gripper_width_m=demo.gripper_width(t_frames),
         T_tracker_cam=calib["T_tracker_cam"],
@@ -215,9 +220,6 @@ def record_session(
     t_frames = stream_times(FRAME_MARGIN_S, demo.duration_s - FRAME_MARGIN_S, rates.fps)
     meshes = [table_mesh(), plate_mesh(), kiwi_mesh(), *rig.finger_meshes()]
     gt = _ground_truth(demo, layout, meshes, t_frames, calib, intrinsics)
-    T_odom_tracker = compose(
-        invert(calib["T_base_odom"]), compose(demo.T_base_ee(t_pose), invert(calib["T_tracker_ee"]))
-    )
     colors = np.array([m.color for m in meshes])
 
     with atomic_dir(dest) as out:
@@ -228,11 +230,10 @@ def record_session(
         _write_csv(
             out / "frames.csv", "frame,timestamp_s", [np.arange(len(t_frames)), t_frames], ["%d", "%.6f"]
         )
-        pose7 = matrix_to_pose7(T_odom_tracker)
         _write_csv(
             out / "poses.csv",
             "timestamp_s,tx,ty,tz,qx,qy,qz,qw",
-            [t_pose, pose7],
+            [t_pose, matrix_to_pose7(_T_odom_tracker(demo, t_pose, calib))],
             ["%.6f"] + ["%.9f"] * 7,
         )
         _write_csv(
