@@ -9,7 +9,7 @@ from umigen.generation.annotate import annotation_from_spec
 from umigen.generation.sources import source_episode
 from umigen.generation.synthesize import generate_variants
 from umigen.generation.variants import expand_variants, object_motion
-from umigen.geometry import invert, pose7_to_matrix
+from umigen.geometry import invert, matrix_to_rot6d, pose7_to_matrix
 
 
 def generate(spec):
@@ -74,3 +74,12 @@ def test_motion_stages_join_the_skill_stages_without_jumps():
     _, _, gen = generate(spec)
     steps = np.linalg.norm(np.diff(gen.ee_pose[:, :3], axis=0), axis=1)
     assert steps.max() < 0.06
+
+
+def test_state_and_action_orientations_follow_the_generated_end_effector():
+    spec = synthetic_spec()
+    _, _, gen = generate(spec)
+    R = pose7_to_matrix(gen.ee_pose)[:, :3, :3]
+    np.testing.assert_allclose(gen.agent_pos[:, 3:9], matrix_to_rot6d(R), atol=1e-5)
+    np.testing.assert_allclose(gen.agent_pos[:, :3], gen.ee_pose[:, :3], atol=1e-5)
+    np.testing.assert_allclose(gen.action[:-1, :9], gen.agent_pos[1:, :9], atol=1e-5)

@@ -149,8 +149,10 @@ def write_annotations(path: Path, annotations: list[Annotation]) -> Path:
 def _check_generable(job: GenerationJob) -> None:
     spec, path = job.spec, job.spec_path
     yawed = any(abs(off[3]) > 0 for v in job.variants for off in v.offsets.values())
-    if yawed and spec.action.kind == "delta" and spec.action.rotation6d is None:
-        raise InputError(path, "placements", "a yawed placement needs absolute actions with rotation6d dims")
+    if yawed and spec.action.kind == "delta":
+        raise InputError(
+            path, "placements", "a yawed placement needs absolute actions (action.kind: absolute)"
+        )
     if yawed and not all(s.oriented for s in job.sources):
         raise InputError(path, "placements", "a yawed placement needs source end-effector orientations")
     if spec.vao.enabled:

@@ -23,7 +23,9 @@ from umigen.geometry import (
     farthest_point_indices,
     invert,
     matrix_to_pose7,
+    matrix_to_rot6d,
     pose7_to_matrix,
+    rot6d_to_matrix,
     voxel_downsample_indices,
 )
 
@@ -66,8 +68,8 @@ def _transform_vectors(
         out[..., lo:hi] += R[..., :3, 3]
     if rot6d is not None:
         r0, r1 = rot6d
-        rows = out[..., r0:r1].reshape(*out.shape[:2], 2, 3)
-        out[..., r0:r1] = np.einsum("btkj,btij->btki", rows, R[..., :3, :3]).reshape(*out.shape[:2], 6)
+        rotated = R[..., :3, :3] @ rot6d_to_matrix(out[..., r0:r1])
+        out[..., r0:r1] = matrix_to_rot6d(rotated)
     return out
 
 
