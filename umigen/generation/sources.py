@@ -48,22 +48,29 @@ def source_episode(ep: Episode, spec: GenerationSpec) -> SourceEpisode:
     return SourceEpisode(ep, T_ee, T_pre, oriented)
 
 
+def resolve_uri(uri: str, spec_path: Path | str) -> str:
+    """A relative local path is taken relative to the spec's folder; URLs and absolute paths as given."""
+    if "://" in uri or Path(uri).is_absolute():
+        return uri
+    return str(Path(spec_path).parent / uri)
+
+
 def load_sources(spec: GenerationSpec, spec_path: Path | str) -> list[SourceEpisode]:
     """The spec's source episodes (zarr indices via ``episodes``, Lance ids via ``source.episodes``)."""
+    uri = resolve_uri(spec.source.uri, spec_path)
     if spec.source.format == "dp3-zarr":
         from umigen.io.dp3_zarr import read_dp3_zarr
 
-        uri = Path(spec.source.uri)
-        if not uri.is_absolute():
-            uri = Path(spec_path).parent / uri
-        eps = read_dp3_zarr(uri, spec.episodes)
+        eps = read_dp3_zarr(Path(uri), spec.episodes)
     else:
         from storage import read_episodes
 
         try:
-            eps = read_episodes(spec.source.uri, spec.source.episodes)
+            eps = read_episodes(uri, spec.source.episodes)
         except (FileNotFoundError, KeyError) as err:
             raise InputError(spec_path, "source", str(err).strip("'\"")) from None
         if spec.episodes is not None:
+            if any(not 0 <= i < len(eps) for i in spec.episodes):
+                raise InputError(spec_path, "episodes", f"indices must lie in 0..{len(eps) - 1}")
             eps = [eps[i] for i in spec.episodes]
     return [source_episode(ep, spec) for ep in eps]
