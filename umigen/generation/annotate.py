@@ -10,6 +10,7 @@ from schemas.annotation import Annotation, Box, ObjectLabel, Stage
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec
 from umigen.generation.sources import SourceEpisode
+from umigen.segmentation.auto import gripper_events
 from umigen.segmentation.boxes import in_box
 
 
@@ -30,8 +31,14 @@ def annotation_from_spec(
             raise InputError(
                 spec_path, f"stages.{i}.until", f"{end} does not follow the previous stage's end {start}"
             )
+        grasp = st.grasp
+        manipulated = st.kind == "skill" and any(
+            o.name == st.object and o.role == "manipulated" for o in spec.objects
+        )
+        if grasp is None and manipulated and spec.rest == "static":
+            grasp = _grasp_frame(ep, start, end, spec_path, i)
         try:
-            stages.append(Stage(kind=st.kind, start=start, end=end, object=st.object, grasp_frame=st.grasp))
+            stages.append(Stage(kind=st.kind, start=start, end=end, object=st.object, grasp_frame=grasp))
         except ValidationError as err:
             raise InputError.from_validation(spec_path, err, prefix=f"stages.{i}") from None
         start = end
@@ -57,3 +64,18 @@ def annotation_from_spec(
         return Annotation(episode_id=ep.meta.episode_id, length=T, stages=stages, objects=objects)
     except ValidationError as err:
         raise InputError.from_validation(spec_path, err, prefix="stages") from None
+
+
+def _grasp_frame(ep, start: int, end: int, spec_path: Path | str, i: int) -> int:
+    """The first frame of ``[start, end)`` at which the gripper is closed (``rest: static`` needs it)."""
+    if ep.gripper is None:
+        raise InputError(
+            spec_path, f"stages.{i}.grasp", "required with rest: static (the source has no gripper signal)"
+        )
+    try:
+        close, _ = gripper_events(ep.gripper[start:end])
+    except ValueError as err:
+        raise InputError(
+            spec_path, f"stages.{i}.grasp", f"cannot find the grasp in frames [{start}, {end}): {err}"
+        ) from None
+    return start + close
