@@ -83,3 +83,10 @@ def test_state_and_action_orientations_follow_the_generated_end_effector():
     np.testing.assert_allclose(gen.agent_pos[:, 3:9], matrix_to_rot6d(R), atol=1e-5)
     np.testing.assert_allclose(gen.agent_pos[:, :3], gen.ee_pose[:, :3], atol=1e-5)
     np.testing.assert_allclose(gen.action[:-1, :9], gen.agent_pos[1:, :9], atol=1e-5)
+
+
+def test_the_grasp_frame_comes_from_the_gripper_when_the_spec_omits_it():
+    stages = [dict(s) for s in synthetic_spec().model_dump()["stages"]]
+    stages[1]["grasp"] = None
+    _, ann, _ = generate(synthetic_spec(stages=stages))
+    assert ann.stages[1].grasp_frame == GRASP
