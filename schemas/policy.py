@@ -236,7 +236,9 @@ class TrainConfig(_Strict):
     """One training run. ``dataset`` is ``URI``, ``URI@<version number>`` or ``URI@<tag>``.
 
     ``loader``: ``memory`` reads the needed columns once and slices windows from RAM; ``lance`` takes
-    each batch's rows from the dataset (for datasets that do not fit in memory).
+    each batch's rows from the dataset (for datasets that do not fit in memory). On a CPU that other
+    jobs share, ``num_threads: 1`` is fastest: with 2 threads, a busy core stalls every parallel op
+    (measured 2x slower training steps and 25x slower batch-1 inference).
     """
 
     dataset: str = Field(min_length=1)
@@ -251,8 +253,11 @@ class TrainConfig(_Strict):
     log_every: int = Field(default=50, ge=1)
     resume: bool = True
     seed: int = 42
-    num_threads: int | None = Field(default=None, ge=1)
+    num_threads: int | None = Field(
+        default=None, ge=1, description="torch threads (None: torch's default); use 1 on a shared CPU"
+    )
     loader: Literal["memory", "lance"] = "memory"
+    device: str = Field(default="cpu", pattern=r"^(cpu|cuda(:\d+)?)$", description="where to train")
     progress: bool = True
 
 

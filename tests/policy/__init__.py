@@ -1,0 +1,1 @@
+"""Tests of umigen.policy: models, preprocessing, Lance data, training, checkpoints, evaluation."""

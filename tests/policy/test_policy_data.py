@@ -1,0 +1,96 @@
+"""Lance dataset versions → sequence windows → batches, against the toy dataset."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from schemas import InputError
+from tests.policy.support import tiny_dp3, tiny_idp3, tiny_train
+from tests.policy.toy import PAD
+from umigen.policy.data import TrainingData, open_frames, parse_dataset
+from umigen.policy.factory import make_processor
+from umigen.policy.windows import BatchSampler, sequence_windows
+
+
+def _data(uri: str, tmp_path: Path, **kw: object) -> TrainingData:
+    config = tiny_train(uri, tmp_path, **kw)
+    return TrainingData(config, make_processor(config.policy))
+
+
+def test_parse_dataset_versions_and_tags() -> None:
+    assert parse_dataset("data/ds") == ("data/ds", None)
+    assert parse_dataset("data/ds@3") == ("data/ds", 3)
+    assert parse_dataset("s3://bucket/ds@gen-v2") == ("s3://bucket/ds", "gen-v2")
+    assert parse_dataset("s3://user@host/ds") == ("s3://user@host/ds", None)
+
+
+def test_versions_select_rows(toy_uri: str) -> None:
+    assert open_frames(f"{toy_uri}@1").count_rows() == open_frames(f"{toy_uri}@v1").count_rows()
+    assert open_frames(toy_uri).count_rows() > open_frames(f"{toy_uri}@1").count_rows()
+    with pytest.raises(InputError, match="version 'nope' not found"):
+        open_frames(f"{toy_uri}@nope")
+
+
+def test_windows_pad_at_episode_edges_like_diffusion_policy() -> None:
+    win = sequence_windows(np.array([0, 5]), np.array([5, 3]), horizon=4, pad_before=1, pad_after=2)
+    # episode 0 (positions 0..4): starts -1..3; episode 1 (5..7): starts -1..1
+    assert win.tolist()[:2] == [[0, 0, 1, 2], [0, 1, 2, 3]]
+    assert win.tolist()[4] == [3, 4, 4, 4]
+    assert win.tolist()[5:] == [[5, 5, 6, 7], [5, 6, 7, 7], [6, 7, 7, 7]]
+    assert len(win) == 8
+
+
+def test_batch_sampler_is_a_function_of_seed_and_step() -> None:
+    s = BatchSampler(10, 4, seed=1)
+    assert s.steps_per_epoch == 2
+    epoch0 = np.concatenate([s.indices(0), s.indices(1)])
+    assert len(set(epoch0.tolist())) == 8
+    np.testing.assert_array_equal(BatchSampler(10, 4, seed=1).indices(3), s.indices(3))
+    assert not np.array_equal(s.indices(2), s.indices(0))
+
+
+def test_batches_follow_episode_order_and_shape_meta(toy_uri: str, tmp_path: Path) -> None:
+    data = _data(f"{toy_uri}@v1", tmp_path)
+    assert data.index.episode_ids == [f"ep{e:03d}" for e in range(6)]
+    assert data.source_points == 96
+    batch = data.batch(0)
+    assert batch["obs"]["point_cloud"].shape == (16, 2, 32, 3)
+    assert batch["obs"]["agent_pos"].shape == (16, 2, 10)
+    assert batch["action"].shape == (16, 8, 10)
+    # rows were written shuffled: sorted frames of one episode move the ee by the previous action
+    ep = slice(data.index.starts[0], data.index.starts[0] + data.index.lengths[0])
+    np.testing.assert_allclose(data.state[ep][1:, :3], data.action[ep][:-1, :3], atol=1e-6)
+    # obs clouds come from the real points only (the last PAD rows of each frame are zeros)
+    assert not np.any(np.all(batch["obs"]["point_cloud"].numpy() == 0, axis=-1))
+    assert PAD > 0
+
+
+def test_memory_and_lance_loaders_give_the_same_batches(toy_uri: str, tmp_path: Path) -> None:
+    mem, lan = _data(toy_uri, tmp_path), _data(toy_uri, tmp_path, loader="lance")
+    assert lan.points is None
+    for step in (0, 5):
+        a, b = mem.batch(step), lan.batch(step)
+        np.testing.assert_array_equal(a["obs"]["point_cloud"], b["obs"]["point_cloud"])
+        np.testing.assert_array_equal(a["action"], b["action"])
+    lim_m, lim_l = mem.limits(True), lan.limits(True)
+    np.testing.assert_allclose(lim_m["point_cloud"][0], lim_l["point_cloud"][0])
+
+
+def test_camera_frame_and_front_columns(toy_uri: str, tmp_path: Path) -> None:
+    cam = _data(toy_uri, tmp_path, policy=tiny_idp3(depth_range_m=(0.01, 2.0), voxel_m=0.0))
+    assert cam.column == "point_cloud_cam"
+    assert np.all(cam.points[..., 2] > 0)  # camera looking down: points in front of it
+    front = _data(toy_uri, tmp_path, policy=tiny_dp3(camera="front"))
+    assert front.column == "front_point_cloud"
+
+
+def test_episode_selection_and_bad_input(toy_uri: str, tmp_path: Path) -> None:
+    data = _data(toy_uri, tmp_path, episodes=["ep001", "ep003"])
+    assert data.index.episode_ids == ["ep001", "ep003"]
+    with pytest.raises(InputError, match="episode_id: episodes not in the dataset"):
+        _data(toy_uri, tmp_path, episodes=["nope"])
+    with pytest.raises(InputError, match="agent_pos: has 10 values per frame, the policy expects 7"):
+        _data(toy_uri, tmp_path, policy=tiny_dp3(state_dim=7))

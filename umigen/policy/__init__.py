@@ -1,0 +1,35 @@
+"""3D diffusion policies (DP3, iDP3): configs, training from Lance datasets, seeded sim evaluation.
+
+Public API (torch, diffusers and Lance are imported on first use, not by ``import umigen.policy``):
+
+- ``make_config(name, preset="cpu", **kw)``: a typed ``DP3Config`` / ``IDP3Config`` (``schemas.policy``)
+- ``train(TrainConfig) -> Path``: the final checkpoint directory
+- ``load_policy(path)``: a policy from a checkpoint (safetensors + JSON only)
+- ``evaluate(checkpoint, task, robots, trials, seed) -> EvalReport``
+- ``reexec_with_malloc_tuning()``: restart a CPU training command with glibc tuned for it
+
+Layout: ``dp3/`` and ``idp3/`` each hold ``configuration_*``, ``modeling_*`` and ``processor_*`` behind
+``factory``; ``common/`` the shared UNet, normaliser, EMA and preprocessing; ``constants`` the names.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "make_config": "umigen.policy.factory",
+    "make_policy": "umigen.policy.factory",
+    "train": "umigen.policy.training",
+    "load_policy": "umigen.policy.checkpoint",
+    "evaluate": "umigen.policy.evaluation",
+    "reexec_with_malloc_tuning": "umigen.policy.runtime",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'umigen.policy' has no attribute {name!r}")
+    return getattr(importlib.import_module(_EXPORTS[name]), name)

@@ -1,0 +1,50 @@
+"""Names shared by the policy modules: batch keys, dataset columns, checkpoint files, runtime settings."""
+
+from __future__ import annotations
+
+# Batch / observation keys (the ``shape_meta`` contract).
+OBS = "obs"
+OBS_POINTS = "point_cloud"
+OBS_STATE = "agent_pos"
+ACTION = "action"
+
+# frames.lance columns (DESIGN.md §6) read for training.
+COL_EPISODE = "episode_id"
+COL_FRAME = "frame"
+COL_COUNT = "point_count"
+FRAMES_TABLE = "frames.lance"
+# (camera, frame) -> point-cloud column of frames.lance, and attribute of umigen.sim.SimObservation.
+POINT_COLUMNS: dict[tuple[str, str], str] = {
+    ("wrist", "base"): "point_cloud",
+    ("wrist", "cam"): "point_cloud_cam",
+    ("front", "base"): "front_point_cloud",
+}
+SIM_CLOUDS: dict[tuple[str, str], str] = {
+    ("wrist", "base"): "wrist_cloud",
+    ("wrist", "cam"): "wrist_cloud_cam",
+    ("front", "base"): "front_cloud",
+}
+# Clouds whose leading ``point_count`` rows are the real points (front_point_cloud has no count: its
+# rows beyond the distinct points repeat them, which sampling tolerates).
+COUNTED_COLUMNS = frozenset({"point_cloud", "point_cloud_cam"})
+RAW_POINT_CHANNELS = 6  # xyz + rgb 0–255
+RGB_SCALE = 255.0
+
+# Checkpoint layout (LeRobot's): <out_dir>/checkpoints/<step:06d>/{pretrained_model,training_state}/...
+CHECKPOINT_FORMAT = "umigen-policy/1"
+CHECKPOINTS_DIR = "checkpoints"
+LAST_FILE = "last"  # text file under CHECKPOINTS_DIR naming the newest complete checkpoint
+PRETRAINED_DIR = "pretrained_model"
+TRAINING_STATE_DIR = "training_state"
+CONFIG_FILE = "config.json"
+MODEL_FILE = "model.safetensors"  # EMA weights + normaliser: what inference loads
+TRAIN_CONFIG_FILE = "train_config.json"
+RAW_MODEL_FILE = "model.safetensors"  # under TRAINING_STATE_DIR: the optimised (non-EMA) weights
+OPTIMIZER_STATE_FILE = "optimizer_state.safetensors"
+TRAINING_STEP_FILE = "training_step.json"
+TRAIN_LOG_FILE = "train_log.jsonl"
+PICKLE_SUFFIXES = (".pt", ".pth", ".bin", ".pkl", ".pickle", ".ckpt")
+
+# glibc settings that stop DP3's point-encoder activations from being mmap'ed and unmapped every step
+# (1.3–1.9x faster training steps on CPU); they only act when set before the process starts.
+MALLOC_ENV: dict[str, str] = {"MALLOC_MMAP_MAX_": "0", "MALLOC_TRIM_THRESHOLD_": "100000000000"}

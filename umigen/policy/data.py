@@ -1,0 +1,212 @@
+"""Training batches from a Lance dataset version (DESIGN.md §6): the only module here that reads Lance.
+
+``frames.lance`` under the dataset URI holds one row per frame. The policy's cloud column is chosen by
+``(camera, frame)`` (``constants.POINT_COLUMNS``): ``point_cloud`` / ``point_cloud_cam`` /
+``front_point_cloud``, each ``fixed_size_list<float32>[M*6]`` (xyz + rgb 0–255); ``agent_pos`` and
+``action`` are ``list<float32>``; ``point_count`` (optional) says how many leading points of
+``point_cloud`` / ``point_cloud_cam`` are real.
+
+Actions and states of all selected frames are read once into memory. Clouds are either preprocessed
+once into memory (``loader="memory"``: windows are then sliced from numpy, the fast path) or taken per
+batch from Lance with one ``take`` of the batch's sorted unique rows (``loader="lance"``: bounded
+memory). ``bench/policy.py`` times both against a training step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import lance
+import numpy as np
+import pyarrow as pa
+import torch
+
+from schemas import InputError
+from schemas.policy import DP3Config, IDP3Config, TrainConfig
+from umigen.policy.common.points import CloudProcessor
+from umigen.policy.constants import (
+    ACTION,
+    COL_COUNT,
+    COL_EPISODE,
+    COL_FRAME,
+    COUNTED_COLUMNS,
+    FRAMES_TABLE,
+    OBS,
+    OBS_POINTS,
+    OBS_STATE,
+    POINT_COLUMNS,
+    RAW_POINT_CHANNELS,
+)
+from umigen.policy.windows import BatchSampler, sequence_windows
+
+READ_CHUNK_ROWS = 2048
+POINT_STATS_FRAMES = 4096  # lance loader: cloud xyz limits from this many evenly spaced frames
+
+
+def parse_dataset(spec: str) -> tuple[str, int | str | None]:
+    """``URI``, ``URI@<version number>`` or ``URI@<tag>`` → (URI, version or tag or None)."""
+    uri, sep, ref = spec.rpartition("@")
+    if not sep or not uri or "/" in ref:
+        return spec, None
+    return uri, int(ref) if ref.isdigit() else ref
+
+
+def open_frames(spec: str) -> lance.LanceDataset:
+    """The ``frames.lance`` table of a dataset version, or InputError naming what is missing."""
+    uri, version = parse_dataset(spec)
+    path = f"{uri.rstrip('/')}/{FRAMES_TABLE}"
+    try:
+        return lance.dataset(path, version=version)
+    except (ValueError, OSError) as err:
+        what = "not found" if version is None else f"version {version!r} not found"
+        raise InputError(path, "version" if version is not None else "uri", f"{what} ({err})") from None
+
+
+def _point_column(config: DP3Config | IDP3Config) -> str:
+    return POINT_COLUMNS[(config.points.camera, config.points.frame)]
+
+
+def _list_column(table: pa.Table, name: str, path: str) -> np.ndarray:
+    """A list<float32> column of equal-length rows → (rows, D) float32."""
+    col = table.column(name).combine_chunks()
+    if col.null_count:
+        raise InputError(path, name, f"{col.null_count} rows are null")
+    lengths = np.unique(col.value_lengths().to_numpy())
+    if len(lengths) != 1:
+        raise InputError(path, name, f"rows have different lengths {lengths.tolist()}")
+    return col.flatten().to_numpy().astype(np.float32).reshape(len(col), int(lengths[0]))
+
+
+def _clouds(table: pa.Table, name: str, path: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """A fixed_size_list<float32>[M*6] column → ((rows, M, 6) float32, point counts (rows,) or None)."""
+    col = table.column(name).combine_chunks()
+    if col.null_count:
+        raise InputError(path, name, f"{col.null_count} of the selected rows are null")
+    clouds = col.flatten().to_numpy().reshape(len(col), -1, RAW_POINT_CHANNELS)
+    counts = table.column(COL_COUNT).to_numpy() if COL_COUNT in table.column_names else None
+    return clouds, counts
+
+
+@dataclass
+class FrameIndex:
+    """Selected frames in (episode_id, frame) order: ``rows`` (F,) their row offsets in the table;
+    episode ``e`` is positions ``starts[e] : starts[e] + lengths[e]``."""
+
+    episode_ids: list[str]
+    starts: np.ndarray
+    lengths: np.ndarray
+    rows: np.ndarray
+
+
+def read_index(ds: lance.LanceDataset, path: str, episodes: list[str] | None) -> FrameIndex:
+    table = ds.to_table(columns=[COL_EPISODE, COL_FRAME])
+    ids = np.asarray(table.column(COL_EPISODE).to_pylist(), dtype=object)
+    frames = table.column(COL_FRAME).to_numpy()
+    if episodes is not None:
+        unknown = sorted(set(episodes) - set(ids.tolist()))
+        if unknown:
+            raise InputError(path, COL_EPISODE, f"episodes not in the dataset: {unknown[:5]}")
+        keep = np.isin(ids, episodes)
+    else:
+        keep = np.ones(len(ids), dtype=bool)
+    rows = np.flatnonzero(keep)
+    if len(rows) == 0:
+        raise InputError(path, COL_EPISODE, "no frames selected")
+    rows = rows[np.lexsort((frames[rows], ids[rows]))]
+    names, starts, lengths = np.unique(ids[rows], return_index=True, return_counts=True)
+    sorted_frames = frames[rows]
+    for name, s, n in zip(names, starts, lengths, strict=True):
+        if np.any(np.diff(sorted_frames[s : s + n]) != 1):
+            raise InputError(path, COL_FRAME, f"episode {name!r} frames are not consecutive")
+    return FrameIndex(names.tolist(), starts, lengths, rows)
+
+
+class TrainingData:
+    """Windows of one dataset version for one policy config, and their batches as torch tensors."""
+
+    def __init__(self, config: TrainConfig, processor: CloudProcessor) -> None:
+        policy = config.policy
+        self.ds = open_frames(config.dataset)
+        self.path = f"{parse_dataset(config.dataset)[0]}/{FRAMES_TABLE}"
+        self.column = _point_column(policy)
+        if self.column not in self.ds.schema.names:
+            raise InputError(self.path, self.column, f"column missing (needed for {policy.points})")
+        self.processor = processor
+        self.n_obs = policy.n_obs_steps
+        self.index = read_index(self.ds, self.path, config.episodes)
+        self.source_points = self.ds.schema.field(self.column).type.list_size // RAW_POINT_CHANNELS
+        rows = self._take(self.index.rows, [OBS_STATE, ACTION])
+        self.state = _list_column(rows, OBS_STATE, self.path)
+        self.action = _list_column(rows, ACTION, self.path)
+        self._check_dims(policy)
+        self.windows = sequence_windows(
+            self.index.starts,
+            self.index.lengths,
+            policy.horizon,
+            pad_before=policy.n_obs_steps - 1,
+            pad_after=policy.n_action_steps - 1,
+        )
+        self.sampler = BatchSampler(len(self.windows), config.batch_size, config.seed)
+        counted = self.column in COUNTED_COLUMNS and COL_COUNT in self.ds.schema.names
+        self.cloud_columns = [self.column, COL_COUNT] if counted else [self.column]
+        self.points = self._load_clouds() if config.loader == "memory" else None
+
+    def _check_dims(self, policy: DP3Config | IDP3Config) -> None:
+        meta = policy.shape_meta
+        for name, values, want in (
+            (OBS_STATE, self.state, meta.state_dim),
+            (ACTION, self.action, meta.action_dim),
+        ):
+            if values.shape[1] != want:
+                raise InputError(
+                    self.path, name, f"has {values.shape[1]} values per frame, the policy expects {want}"
+                )
+
+    def _take(self, rows: np.ndarray, columns: list[str]) -> pa.Table:
+        """Rows (any order) of ``columns``; read in ascending order, returned in the order asked."""
+        order = np.argsort(rows, kind="stable")
+        table = self.ds.take(rows[order], columns=columns)
+        return table.take(pa.array(np.argsort(order)))
+
+    def _load_clouds(self) -> np.ndarray:
+        out = np.empty((len(self.index.rows), self.processor.num_points, self.processor.channels), np.float32)
+        for lo in range(0, len(out), READ_CHUNK_ROWS):
+            chunk = self._take(self.index.rows[lo : lo + READ_CHUNK_ROWS], self.cloud_columns)
+            out[lo : lo + len(chunk)] = self.processor.frames(*_clouds(chunk, self.column, self.path))
+        return out
+
+    def clouds(self, positions: np.ndarray) -> np.ndarray:
+        """Processed clouds (K, N, C) of frame positions (K,)."""
+        if self.points is not None:
+            return self.points[positions]
+        unique, inverse = np.unique(positions, return_inverse=True)
+        table = self._take(self.index.rows[unique], self.cloud_columns)
+        return self.processor.frames(*_clouds(table, self.column, self.path))[inverse]
+
+    def limits(self, normalize_points: bool) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Per-dimension (min, max) of actions, states and (if asked) processed cloud xyz."""
+        out = {
+            ACTION: (self.action.min(0), self.action.max(0)),
+            OBS_STATE: (self.state.min(0), self.state.max(0)),
+        }
+        if normalize_points:
+            n = len(self.index.rows)
+            sample = np.linspace(0, n - 1, min(n, POINT_STATS_FRAMES)).astype(np.int64)
+            clouds = self.points if self.points is not None else self.clouds(sample)
+            xyz = clouds[..., :3].reshape(-1, 3)
+            out[OBS_POINTS] = (xyz.min(0), xyz.max(0))
+        return out
+
+    def batch(self, step: int) -> dict:
+        """The training batch of ``step``: obs (B, To, N, C) and (B, To, S), action (B, H, A)."""
+        win = self.windows[self.sampler.indices(step)]
+        obs_pos = win[:, : self.n_obs]
+        clouds = self.clouds(obs_pos.reshape(-1)).reshape(*obs_pos.shape, *self.clouds_shape)
+        return {
+            OBS: {OBS_POINTS: torch.from_numpy(clouds), OBS_STATE: torch.from_numpy(self.state[obs_pos])},
+            ACTION: torch.from_numpy(self.action[win]),
+        }
+
+    @property
+    def clouds_shape(self) -> tuple[int, int]:
+        return self.processor.num_points, self.processor.channels

@@ -1,0 +1,31 @@
+"""Process-level setting for CPU policy training and benchmarks: glibc malloc tuning.
+
+DP3's point encoder allocates large activations every step; with glibc's defaults they are mmap'ed and
+unmapped each time. ``MALLOC_MMAP_MAX_=0 MALLOC_TRIM_THRESHOLD_=100000000000`` keeps them in the heap
+(1.3–1.9x faster training steps measured on CPU; 1.5x for the cpu preset in ``bench/policy.py``).
+glibc reads them once, at process start, so a command that trains calls
+``reexec_with_malloc_tuning()`` first thing: it re-executes the same command line with the variables
+set (``bench/policy.py`` does; so can ``umigen train``). Setting them in the shell works too:
+``MALLOC_MMAP_MAX_=0 MALLOC_TRIM_THRESHOLD_=100000000000 python -m ...``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from umigen.policy.constants import MALLOC_ENV
+
+
+def malloc_tuned() -> bool:
+    """Whether this process started with ``MALLOC_ENV`` in its environment."""
+    return all(os.environ.get(k) == v for k, v in MALLOC_ENV.items())
+
+
+def reexec_with_malloc_tuning() -> None:
+    """Replace this process by the same command with ``MALLOC_ENV`` set; returns only if already set."""
+    if malloc_tuned():
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], {**os.environ, **MALLOC_ENV})
