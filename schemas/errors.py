@@ -17,6 +17,10 @@ class InputError(ValueError):
         self.message = message
         super().__init__(f"{self.file}: {field}: {message}")
 
+    def __reduce__(self) -> tuple:
+        """Pickle by the three parts (a Dask worker's error must unpickle in the flow's process)."""
+        return (type(self), (self.file, self.field, self.message))
+
     @classmethod
     def from_validation(cls, file: str | Path, error: ValidationError, prefix: str = "") -> InputError:
         """Turn pydantic's first error into one line naming the field's dotted path."""

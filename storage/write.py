@@ -18,6 +18,7 @@ from collections.abc import Sequence
 import lance
 import numpy as np
 import pyarrow as pa
+from lance.fragment import write_fragments
 
 from schemas.episode import Episode
 from storage.arrow_codec import EPISODES_SCHEMA, episode_row, frames_table
@@ -50,7 +51,7 @@ def content_hash(episode: Episode) -> str:
         h.update(name.encode())
         if value is not None:
             h.update(f"{value.dtype}{value.shape}".encode())
-            h.update(np.ascontiguousarray(value).tobytes())
+            h.update(memoryview(np.ascontiguousarray(value)))  # the bytes, without copying them
     return h.hexdigest()
 
 
@@ -61,20 +62,35 @@ def _open(uri: str) -> lance.LanceDataset | None:
         return None
 
 
+def _create(uri: str, table: pa.Table, props: dict[str, str]) -> lance.LanceDataset | None:
+    """Create the dataset at ``uri`` holding ``table``; None if another writer created it first.
+
+    The commit is not retried: ``write_dataset(mode="create")`` would retry a lost race as an Overwrite
+    on top of the other writer's version, silently replacing its rows.
+    """
+    opts = storage_options(uri)
+    txn = write_fragments(table, uri, mode="create", return_transaction=True, storage_options=opts)
+    txn = dataclasses.replace(txn, transaction_properties={**(txn.transaction_properties or {}), **props})
+    try:
+        return lance.LanceDataset.commit(
+            uri, txn, max_retries=0, storage_options=opts, enable_v2_manifest_paths=True
+        )
+    except OSError:
+        if _open(uri) is None:
+            raise
+        return None
+
+
 def _merge(uri: str, table: pa.Table, keys: list[str], props: dict[str, str]) -> lance.LanceDataset:
     """Merge-insert ``table`` into the Lance dataset at ``uri`` (created if absent) as ONE commit."""
     opts = storage_options(uri)
     ds = _open(uri)
     if ds is None:
-        try:
-            return lance.write_dataset(
-                table, uri, mode="create", transaction_properties=props, storage_options=opts
-            )
-        except OSError as err:
-            if "exist" not in str(err).lower():
-                raise
-            ds = _open(uri)  # another writer created it first: merge into theirs
-            assert ds is not None
+        created = _create(uri, table, props)
+        if created is not None:
+            return created
+        ds = _open(uri)  # another writer created it first: merge into theirs
+        assert ds is not None
     builder = ds.merge_insert(keys).when_matched_update_all().when_not_matched_insert_all()
     txn, _ = builder.execute_uncommitted(table)
     txn = dataclasses.replace(txn, transaction_properties={**(txn.transaction_properties or {}), **props})

@@ -1,0 +1,1 @@
+"""Prefect flows chaining the tasks; ``flows.cli`` is the ``umigen`` command."""

@@ -1,0 +1,452 @@
+"""The ``umigen`` command: every verb runs a flow (``data`` verbs read or edit a dataset directly).
+
+Prefect and the heavy modules are imported inside the commands, so ``umigen --help`` and the ``data``
+verbs stay fast. Bad input prints one line ``error: <file>: <field>: <message>`` and exits 2, before
+anything is written.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from flows.cli_support import Progress, Session, user_errors
+
+app = typer.Typer(
+    help="UMIGen: handheld sessions → calibrated episodes → generated demos (DemoGen + VAO) → Lance datasets"
+    " → 3D diffusion policies.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+data_app = typer.Typer(
+    help="Inspect and edit datasets: versions, tags, show, diff, export, restore.", no_args_is_help=True
+)
+sim_app = typer.Typer(help="Simulation: scripted-expert episodes.", no_args_is_help=True)
+app.add_typer(data_app, name="data")
+app.add_typer(sim_app, name="sim")
+
+Out = Annotated[str, typer.Option("--out", "-o", help="dataset URI: a folder or s3://bucket/prefix")]
+Tag = Annotated[str | None, typer.Option(help="readable name of the resulting dataset version")]
+Results = Annotated[
+    Path | None, typer.Option(help="cached task results (default: $UMIGEN_RESULTS_DIR or ~/.umigen/results)")
+]
+Verbose = Annotated[bool, typer.Option("--verbose", "-v", help="show Prefect's logs")]
+Runner = Annotated[str, typer.Option(help="task runner of the fan-out: thread | dask")]
+Address = Annotated[
+    str | None, typer.Option(help="Dask scheduler address (with --runner dask; default: local cluster)")
+]
+Workers = Annotated[
+    int | None, typer.Option(help="threads / local Dask worker processes (default: CPU count)")
+]
+
+
+def _runner(runner: str, address: str | None, workers: int | None):
+    from flows.runtime import task_runner
+    from schemas.errors import InputError
+
+    if runner not in ("thread", "dask"):
+        raise InputError("<command line>", "--runner", f"expected thread or dask, got {runner!r}")
+    return task_runner(runner, address, workers)
+
+
+@app.command()
+def ingest(
+    sessions: Annotated[list[Path], typer.Argument(help="session folder(s) (DESIGN.md §4.1)")],
+    out: Out,
+    calibration: Annotated[
+        Path | None, typer.Option(help="calibration.yaml (default: each session's own)")
+    ] = None,
+    tag: Tag = None,
+    points: Annotated[int, typer.Option(help="points per frame")] = 4096,
+    voxel_m: Annotated[float, typer.Option(help="voxel size of the thinning before FPS (m)")] = 0.004,
+    events: Annotated[bool, typer.Option(help="emit umigen.session.collected per session")] = True,
+    results: Results = None,
+    verbose: Verbose = False,
+) -> None:
+    """Ingest session folder(s): calibrate to episodes and materialise them as one dataset version."""
+    session = Session(verbose)
+    with user_errors():
+        from tasks.checks import check_dataset_uri, check_session, check_tag_free
+
+        check_dataset_uri(out)
+        check_tag_free(out, tag)
+        for s in sessions:
+            check_session(s, calibration)
+        from flows.collect import collect
+        from flows.models import CollectParams
+
+        params = CollectParams(
+            sessions=sessions,
+            out=out,
+            calibration=calibration,
+            tag=tag,
+            points=points,
+            voxel_m=voxel_m,
+            emit_events=events,
+            results=results,
+        )
+        session.ready()
+        with Progress().shown():
+            r = collect(params)
+    typer.echo(f"{r.dataset}@{r.version} (tag {r.tag}): {', '.join(r.episode_ids)} ({r.written} written)")
+
+
+@app.command()
+def generate(
+    specs: Annotated[list[Path], typer.Argument(help="generation spec(s), YAML (DESIGN.md §5)")],
+    out: Out,
+    runner: Runner = "thread",
+    address: Address = None,
+    workers: Workers = None,
+    tag: Tag = None,
+    min_episodes_per_task: Annotated[
+        int, typer.Option(help="group small placements into tasks of this size")
+    ] = 8,
+    results: Results = None,
+    verbose: Verbose = False,
+) -> None:
+    """Generate demos from spec(s) and materialise them as one tagged dataset version."""
+    session = Session(verbose)
+    with user_errors():
+        from tasks.checks import check_dataset_uri, check_spec, check_tag_free
+
+        check_dataset_uri(out)
+        check_tag_free(out, tag)
+        for s in specs:
+            check_spec(s)
+        from flows.generate import generate as generate_flow
+        from flows.models import GenerateParams
+
+        params = GenerateParams(
+            specs=specs, out=out, tag=tag, min_episodes_per_task=min_episodes_per_task, results=results
+        )
+        flow = generate_flow.with_options(task_runner=_runner(runner, address, workers))
+        from tasks.generate import warm_up
+
+        warm_up(specs)
+        session.ready()
+        with Progress().shown():
+            r = flow(params)
+    typer.echo(
+        f"{r.dataset}@{r.version} (tag {r.tag}): {r.episodes} episodes, {r.written} written, "
+        f"{r.unchanged} unchanged; {r.branches - r.cached_branches} of {r.branches} branches computed"
+    )
+
+
+@app.command()
+def train(
+    dataset: Annotated[str, typer.Argument(help="URI, URI@<version> or URI@<tag>")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="checkpoint folder")],
+    policy: Annotated[str, typer.Option(help="dp3 | idp3")] = "dp3",
+    preset: Annotated[str, typer.Option(help="policy preset: cpu | published")] = "cpu",
+    steps: int = 3000,
+    batch_size: int = 128,
+    seed: int = 42,
+    results: Results = None,
+    verbose: Verbose = False,
+) -> None:
+    """Train a 3D diffusion policy (umigen.policy) on a dataset version."""
+    session = Session(verbose)
+    with user_errors():
+        from flows.models import TrainEvalParams
+        from flows.train_eval import train_eval
+        from tasks.policy import train_config
+
+        cfg = train_config(dataset, out, policy, preset, steps=steps, batch_size=batch_size, seed=seed)
+        session.ready()
+        r = train_eval(TrainEvalParams(train=cfg, results=results))
+    typer.echo(f"checkpoint: {r.checkpoint}")
+
+
+@app.command("eval")
+def evaluate(
+    checkpoint: Annotated[Path, typer.Argument(help="checkpoint folder")],
+    task: Annotated[list[str], typer.Option(help="sim task (repeat for several)")],
+    robot: Annotated[list[str], typer.Option(help="robot arm (repeat for several)")],
+    trials: int = 30,
+    seed: int = 0,
+    workers: Workers = None,
+    camera_size: int = 84,
+    results: Results = None,
+    verbose: Verbose = False,
+) -> None:
+    """Evaluate a checkpoint in simulation: success counts per task × robot."""
+    session = Session(verbose)
+    with user_errors():
+        if not checkpoint.is_dir():
+            raise FileNotFoundError(2, "checkpoint folder not found", str(checkpoint))
+        from flows.models import EvalParams, TrainEvalParams
+        from flows.train_eval import train_eval
+
+        ev = EvalParams(
+            tasks=task, robots=robot, trials=trials, seed=seed, camera_size=camera_size, workers=workers
+        )
+        session.ready()
+        r = train_eval(TrainEvalParams(checkpoint=checkpoint, evaluate=ev, results=results))
+    typer.echo(r.report_markdown)
+
+
+@sim_app.command("collect")
+def sim_collect(
+    task: Annotated[str, typer.Argument(help="sim task")],
+    robot: Annotated[str, typer.Argument(help="robot arm")],
+    n: Annotated[int, typer.Option("--n", "-n", help="episodes")],
+    out: Out,
+    seed: int = 0,
+    points: int = 1024,
+    camera_size: int = 84,
+    tag: Tag = None,
+    results: Results = None,
+    verbose: Verbose = False,
+) -> None:
+    """Collect scripted-expert episodes in simulation into a dataset version."""
+    session = Session(verbose)
+    with user_errors():
+        from flows.models import SimCollectParams
+        from flows.sim import sim_collect as flow
+        from tasks.checks import check_dataset_uri
+
+        check_dataset_uri(out)
+        params = SimCollectParams(
+            task=task,
+            robot=robot,
+            n=n,
+            out=out,
+            seed=seed,
+            points=points,
+            camera_size=camera_size,
+            tag=tag,
+            results=results,
+        )
+        session.ready()
+        r = flow(params)
+    typer.echo(f"{r.dataset}@{r.version} (tag {r.tag}): {len(r.episode_ids)} episodes ({r.written} written)")
+
+
+@app.command()
+def pipeline(
+    sessions: Annotated[
+        list[Path] | None,
+        typer.Option("--session", help="session folder (repeat); default: the bundled example"),
+    ] = None,
+    spec: Annotated[
+        Path | None, typer.Option(help="spec applied to the given sessions (source replaced)")
+    ] = None,
+    work_dir: Annotated[Path, typer.Option(help="example sessions, specs, checkpoints")] = Path(
+        "runs/example"
+    ),
+    out: Annotated[
+        str | None, typer.Option("--out", "-o", help="generated dataset (default: --work-dir)")
+    ] = None,
+    recorded: Annotated[
+        str | None, typer.Option(help="dataset of the ingested sessions (default: <work-dir>/recorded)")
+    ] = None,
+    n_demos: Annotated[int, typer.Option(help="example demos to make")] = 3,
+    runner: Runner = "thread",
+    address: Address = None,
+    workers: Workers = None,
+    train: Annotated[bool, typer.Option(help="also train a policy on the generated version")] = False,
+    policy: Annotated[str, typer.Option(help="dp3 | idp3 (with --train)")] = "dp3",
+    steps: Annotated[int, typer.Option(help="training steps (with --train)")] = 3000,
+    evaluate: Annotated[bool, typer.Option(help="also evaluate the trained policy")] = False,
+    task: Annotated[list[str] | None, typer.Option(help="sim task to evaluate on (repeat)")] = None,
+    robot: Annotated[list[str] | None, typer.Option(help="robot arm to evaluate on (repeat)")] = None,
+    trials: int = 30,
+    results: Results = None,
+    verbose: Verbose = False,
+) -> None:
+    """End to end: example (or given) sessions → ingest → generate → materialise [→ train → eval]."""
+    session = Session(verbose)
+    with user_errors():
+        from flows.models import EvalParams, PipelineParams, TrainSettings
+        from flows.pipeline import pipeline as flow
+        from schemas.errors import InputError
+        from tasks.checks import check_spec
+
+        if sessions and spec is None:
+            raise InputError("<command line>", "--spec", "required with --session")
+        if spec is not None:
+            check_spec(spec)
+        if evaluate and not (task and robot):
+            raise InputError("<command line>", "--task/--robot", "required with --evaluate")
+        _runner(runner, address, workers)
+        params = PipelineParams(
+            sessions=sessions or None,
+            spec=spec,
+            work_dir=work_dir,
+            out=out,
+            recorded=recorded,
+            n_demos=n_demos,
+            runner=runner,
+            address=address,
+            workers=workers,
+            train=TrainSettings(policy=policy, steps=steps) if train else None,
+            evaluate=EvalParams(tasks=task, robots=robot, trials=trials) if evaluate else None,
+            results=results,
+        )
+        session.ready()
+        with Progress().shown():
+            r = flow(params)
+    g = r.generated
+    typer.echo(f"collected: {r.collected.dataset}@{r.collected.version} (tag {r.collected.tag})")
+    typer.echo(
+        f"generated: {g.dataset}@{g.version} (tag {g.tag}): {g.episodes} episodes, {g.written} written"
+    )
+    if r.trained is not None:
+        typer.echo(f"checkpoint: {r.trained.checkpoint}")
+        if r.trained.report_markdown:
+            typer.echo(r.trained.report_markdown)
+
+
+@app.command()
+def serve(
+    spec: Annotated[
+        Path, typer.Argument(help="spec template: its source is replaced by the dataset's recordings")
+    ],
+    recorded: Annotated[str, typer.Option(help="dataset the sessions are collected into")],
+    out: Annotated[str, typer.Option("--out", "-o", help="dataset the regeneration writes")],
+    cron: Annotated[str, typer.Option(help="schedule of the regeneration ('' = none)")] = "0 3 * * *",
+    inbox: Annotated[Path | None, typer.Option(help="watch this folder for new session folders")] = None,
+    calibration: Annotated[
+        Path | None, typer.Option(help="calibration for inbox sessions without one")
+    ] = None,
+    pool: Annotated[
+        str | None, typer.Option(help="register on this process work pool and run its worker")
+    ] = None,
+    results: Results = None,
+    verbose: Verbose = False,
+) -> None:
+    """Serve the deployments: regeneration on each collected session and on a cron schedule.
+
+    Needs a running Prefect server (PREFECT_API_URL): the events that trigger a run come from other
+    processes ('umigen ingest', the inbox watcher)."""
+    with user_errors():
+        import os
+
+        from flows.runtime import configure_prefect
+        from schemas.errors import InputError
+        from tasks.checks import check_dataset_uri
+
+        configure_prefect(verbose)
+        if not os.environ.get("PREFECT_API_URL"):
+            raise InputError(
+                "$PREFECT_API_URL", "<unset>", "serve needs a running Prefect server (prefect server start)"
+            )
+        if not spec.is_file():
+            raise InputError(spec, "<file>", "spec not found")
+        check_dataset_uri(recorded, "--recorded")
+        check_dataset_uri(out)
+        if inbox is not None and not inbox.is_dir():
+            raise InputError(inbox, "--inbox", "folder not found")
+        from deploy.serve import serve as run
+
+        run(spec, recorded, out, cron or None, inbox, calibration, results, pool)
+
+
+@data_app.command("versions")
+def data_versions(uri: Annotated[str, typer.Argument(help="dataset URI")]) -> None:
+    """List the versions of a dataset: version, time, frame rows, tags, lineage."""
+    with user_errors(ValueError):
+        from storage import list_versions
+
+        for v in list_versions(uri):
+            tags = ",".join(v.tags) or "-"
+            lineage = " ".join(f"{k}={val}" for k, val in sorted(v.lineage.items()) if k != "episodes")
+            typer.echo(
+                f"{v.version}\t{v.timestamp:%Y-%m-%d %H:%M:%S}\t{v.frame_rows} rows\t{tags}\t{lineage}"
+            )
+
+
+@data_app.command("tags")
+def data_tags(uri: Annotated[str, typer.Argument(help="dataset URI")]) -> None:
+    """List the tags of a dataset and the versions they name."""
+    with user_errors(ValueError):
+        from storage import list_tags
+
+        for name, version in list_tags(uri).items():
+            typer.echo(f"{name}\t{version}")
+
+
+@data_app.command("show")
+def data_show(ref: Annotated[str, typer.Argument(help="URI, URI@<version> or URI@<tag>")]) -> None:
+    """Show the episodes of a dataset version (id, length, generated, source, placement, perturbation)."""
+    with user_errors(ValueError):
+        from storage.read import DatasetRef, open_episodes, open_frames
+
+        parsed = DatasetRef.parse(ref)
+        eps = open_episodes(parsed).to_table(
+            columns=[
+                "episode_id",
+                "length",
+                "generated",
+                "source_episode_id",
+                "placement_id",
+                "perturbation_id",
+            ]
+        )
+        frames = open_frames(parsed)
+        typer.echo(f"{parsed.uri}@{frames.version}: {eps.num_rows} episodes, {frames.count_rows()} frames")
+        for row in eps.to_pylist():
+            lineage = (
+                f"from {row['source_episode_id']} p{row['placement_id']} q{row['perturbation_id']}"
+                if row["generated"]
+                else "recorded"
+            )
+            typer.echo(f"{row['episode_id']}\t{row['length']} frames\t{lineage}")
+
+
+@data_app.command("diff")
+def data_diff(
+    uri: Annotated[str, typer.Argument(help="dataset URI")],
+    a: Annotated[str, typer.Argument(help="version number or tag")],
+    b: Annotated[str, typer.Argument(help="version number or tag")],
+) -> None:
+    """Episodes added, removed and changed between two versions."""
+    with user_errors(ValueError):
+        from storage import diff_versions
+
+        d = diff_versions(uri, int(a) if a.isdigit() else a, int(b) if b.isdigit() else b)
+        for eid in d.added:
+            typer.echo(f"+ {eid}")
+        for eid in d.removed:
+            typer.echo(f"- {eid}")
+        for eid, fields in d.changed.items():
+            typer.echo(f"~ {eid}\t{','.join(fields)}")
+
+
+@data_app.command("export")
+def data_export(
+    ref: Annotated[str, typer.Argument(help="URI, URI@<version> or URI@<tag>")],
+    out: Annotated[Path, typer.Argument(help="DP3 zarr to write")],
+    episode: Annotated[list[str] | None, typer.Option(help="episode id (repeat; default: all)")] = None,
+) -> None:
+    """Export a dataset version as a DP3 / DemoGen zarr (DESIGN.md §4.3)."""
+    with user_errors(ValueError):
+        from tasks.export import export_dp3
+
+        path, n = export_dp3(ref, out, episode or None)
+    typer.echo(f"{path}: {n} episodes")
+
+
+@data_app.command("restore")
+def data_restore(
+    uri: Annotated[str, typer.Argument(help="dataset URI")],
+    version: Annotated[str, typer.Argument(help="version number or tag to make the latest again")],
+) -> None:
+    """Make an older version the latest again (a new commit; nothing is deleted)."""
+    with user_errors(ValueError):
+        from storage import restore_version
+
+        new = restore_version(uri, int(version) if version.isdigit() else version)
+    typer.echo(f"{uri}@{new}")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,101 @@
+"""What every ``umigen`` command shares: one-line errors, the Prefect session, the progress display.
+
+Nothing here imports Prefect at module level; ``Session`` starts the temporary API server (see
+``flows.runtime``) before anything imports Prefect, so its start-up overlaps the command's own work.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+import sys
+from collections.abc import Iterator
+from typing import Any, NoReturn
+
+import typer
+
+from schemas.errors import InputError
+from tasks.optional import UnavailableError
+
+EXIT_INPUT, EXIT_UNAVAILABLE = 2, 3
+_RUST_LOCATION = re.compile(r",? /\S+\.rs:\d+:\d+")
+
+
+def fail(message: str, code: int) -> NoReturn:
+    print(f"error: {message}", file=sys.stderr, flush=True)
+    raise typer.Exit(code)
+
+
+def input_error_line(err: BaseException) -> str:
+    """``<file>: <field>: <message>`` (an InputError's own text; a FileNotFoundError's file), on one
+    line, without the Rust source locations Lance appends to its errors."""
+    if isinstance(err, FileNotFoundError) and err.filename:
+        return f"{err.filename}: <file>: {err.strerror or 'not found'}"
+    return " ".join(_RUST_LOCATION.sub("", str(err)).split())
+
+
+@contextlib.contextmanager
+def user_errors(*also: type[Exception]) -> Iterator[None]:
+    """Bad input (InputError, FileNotFoundError, and ``also``) → one line on stderr, exit 2; a missing
+    optional part → one line, exit 3."""
+    try:
+        yield
+    except (InputError, FileNotFoundError, *also) as err:
+        fail(input_error_line(err), EXIT_INPUT)
+    except UnavailableError as err:
+        fail(str(err), EXIT_UNAVAILABLE)
+
+
+class Progress:
+    """A rich progress display on stderr (a bar per reported step); silent when stderr is no terminal."""
+
+    def __init__(self) -> None:
+        from rich.console import Console
+
+        console = Console(stderr=True)
+        self.enabled = console.is_terminal
+        self._steps: dict[str, Any] = {}
+        self._bar = None
+        if self.enabled:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._bar = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                console=console,
+                transient=True,
+            )
+
+    def __call__(self, step: str, done: int, total: int) -> None:
+        if self._bar is None:
+            return
+        if step not in self._steps:
+            self._steps[step] = self._bar.add_task(step, total=total)
+        self._bar.update(self._steps[step], completed=done, total=total)
+
+    @contextlib.contextmanager
+    def shown(self) -> Iterator[None]:
+        from tasks.progress import listening
+
+        with contextlib.ExitStack() as stack:
+            if self._bar is not None:
+                stack.enter_context(self._bar)
+            stack.enter_context(listening(self))
+            yield
+
+
+class Session:
+    """A command's Prefect session: quiet defaults, and a temporary API server unless one is set."""
+
+    def __init__(self, verbose: bool) -> None:
+        from flows.runtime import configure_prefect, start_temporary_server
+
+        configure_prefect(verbose)
+        self.server = start_temporary_server()
+
+    def ready(self) -> None:
+        """Wait for the API (the temporary server, if started); call right before the first flow."""
+        if self.server is not None:
+            self.server.wait()

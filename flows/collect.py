@@ -1,0 +1,67 @@
+"""The ``collect`` flow: session folder(s) → calibrated episodes → ONE tagged Lance commit → events.
+
+After the commit, each session emits ``umigen.session.collected`` (flows.events), which the
+collection-triggered deployment (deploy/) reacts to.
+"""
+
+from __future__ import annotations
+
+import json
+
+from prefect import flow
+from prefect.runtime import flow_run
+
+from flows import artifacts
+from flows.events import emit_session_collected
+from flows.models import CollectParams, CollectResult
+from tasks.caching import bind, code_version, episode_hash, fingerprint
+from tasks.ingest import INGEST_CODE, IngestOptions, ingest_session
+from tasks.materialise import materialise_episodes
+
+
+@flow(name="collect", persist_result=False)
+def collect(params: CollectParams) -> CollectResult:
+    """Ingest ``params.sessions`` and materialise their episodes into ``params.out``."""
+    ingest_t = bind(ingest_session, params.results)
+    options = IngestOptions(points=params.points, voxel_m=params.voxel_m)
+    sessions = [s.resolve() for s in params.sessions]
+    calibration = params.calibration.resolve() if params.calibration else None
+    futures = [ingest_t.submit(s, calibration, options) for s in sessions]
+    episodes = [f.result() for f in futures]
+    ids = [e.meta.episode_id for e in episodes]
+    name = ids[0] if len(ids) == 1 else "collected"
+    tag = params.tag or f"{name}-{fingerprint([episode_hash(e) for e in episodes])[:8]}"
+    written = bind(materialise_episodes, params.results)(
+        params.out,
+        episodes,
+        tag=tag,
+        lineage={
+            "flow": "collect",
+            "sessions": json.dumps([s.name for s in sessions]),
+            "code_version": code_version(INGEST_CODE),
+        },
+        flow_run_id=str(flow_run.id),
+    )
+    if params.emit_events:
+        for session, eid in zip(sessions, ids, strict=True):
+            emit_session_collected(str(session), eid, params.out, written.frames_version)
+    artifacts.summary(
+        "collect-summary",
+        f"Collected {len(ids)} session(s) into {params.out}@{written.frames_version}",
+        {
+            "dataset version": f"{params.out}@{written.frames_version}",
+            "tag": written.tag,
+            "episodes": ", ".join(ids),
+            "frames": sum(e.length for e in episodes),
+            "written / unchanged": f"{written.episodes_written} / {written.episodes_unchanged}",
+        },
+    )
+    return CollectResult(
+        flow_run_id=str(flow_run.id),
+        dataset=params.out,
+        version=written.frames_version,
+        tag=written.tag,
+        episode_ids=ids,
+        sessions=[str(s) for s in sessions],
+        written=written.episodes_written,
+    )

@@ -1,0 +1,116 @@
+"""The ``generate`` flow: spec(s) → annotate → fan-out of cached branches → ONE tagged Lance commit.
+
+Each spec is annotated (its job loaded and checked), then split into one task per source episode ×
+placement (its perturbations batched), run on the flow's task runner (threads here; Dask via
+``with_options(task_runner=...)``). All generated episodes go to the dataset in one materialisation,
+tagged with a readable name (``<spec names>-<hash of spec and source hashes>`` unless given) and carrying
+the lineage: flow run id, spec hashes, source content hashes, code version. A progress artifact follows
+the fan-out; a table artifact lists the branches; a markdown artifact sums up with the version.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+from prefect import flow
+from prefect.futures import as_completed
+from prefect.runtime import flow_run
+
+from flows import artifacts
+from flows.models import GenerateParams, GenerateResult
+from storage import list_tags, open_frames
+from tasks.caching import bind, code_version, fingerprint
+from tasks.generate import GENERATION_CODE, JobPlan, annotate, generate_branch, source_fingerprint
+from tasks.materialise import materialise_episodes
+from tasks.progress import report
+
+
+def default_tag(plans: list[JobPlan], uri: str) -> str:
+    """``<spec names>-<hash of specs and sources>``, or with ``.2``, ``.3``… when that already names an
+    older version (the dataset was restored or committed to since): a tag names one version."""
+    names = "+".join(dict.fromkeys(p.spec.name for p in plans))
+    return free_tag(uri, f"{names}-{fingerprint([(p.spec_hash, p.source_hashes) for p in plans])[:8]}")
+
+
+def free_tag(uri: str, tag: str) -> str:
+    try:
+        tags, latest = list_tags(uri), open_frames(uri).version
+    except FileNotFoundError:
+        return tag
+    candidates = (tag if n == 1 else f"{tag}.{n}" for n in itertools.count(1))
+    return next(t for t in candidates if tags.get(t, latest) == latest)
+
+
+def lineage(plans: list[JobPlan]) -> dict[str, str]:
+    return {
+        "flow": "generate",
+        "spec_hash": ",".join(p.spec_hash for p in plans),
+        "specs": json.dumps([p.spec_path for p in plans]),
+        "source_hashes": json.dumps(
+            {sid: h for p in plans for sid, h in zip(p.source_ids, p.source_hashes, strict=True)}
+        ),
+        "code_version": code_version(GENERATION_CODE),
+    }
+
+
+@flow(name="generate", persist_result=False)
+def generate(params: GenerateParams) -> GenerateResult:
+    """Generate every spec's fan-out and materialise it into ``params.out`` as one commit."""
+    annotate_t, generate_t = bind(annotate, params.results), bind(generate_branch, params.results)
+    specs = [s.resolve() for s in params.specs]
+    plan_futures = [annotate_t.submit(s, source_fingerprint(s)) for s in specs]
+    plans = [f.result() for f in plan_futures]
+    branches = [b for plan in plans for b in plan.branches(params.min_episodes_per_task)]
+    progress = artifacts.FanoutProgress("generate-fanout", len(branches), f"{len(branches)} branches")
+    futures = {generate_t.submit(b): b for b in branches}
+    for _ in as_completed(list(futures)):
+        progress.advance()
+        report("generate", progress.done, len(branches))
+    done = [(b, f.result(), f.state.name) for f, b in futures.items()]
+    episodes = [e for _, eps, _ in done for e in eps]
+    tag = params.tag or default_tag(plans, params.out)
+    commit = bind(materialise_episodes, params.results)(
+        params.out, episodes, tag=tag, lineage=lineage(plans), flow_run_id=str(flow_run.id), return_state=True
+    )
+    written = commit.result()
+    artifacts.table(
+        "generated-episodes",
+        [
+            {
+                "spec": b.spec.name,
+                "source": b.source_id,
+                "placements": ",".join(map(str, b.placement_ids)),
+                "episodes": len(eps),
+                "frames": sum(e.length for e in eps),
+                "state": state,
+            }
+            for b, eps, state in done
+        ],
+        "generated episodes by source and placement",
+    )
+    cached = sum(state == "Cached" for _, _, state in done)
+    result = GenerateResult(
+        flow_run_id=str(flow_run.id),
+        dataset=params.out,
+        version=written.frames_version,
+        tag=written.tag,
+        episodes=len(episodes),
+        written=written.episodes_written,
+        unchanged=written.episodes_unchanged,
+        branches=len(branches),
+        cached_branches=cached,
+        commit_cached=commit.name == "Cached",
+    )
+    artifacts.summary(
+        "generate-summary",
+        f"Generated {result.episodes} episodes into {params.out}@{result.version}",
+        {
+            "dataset version": f"{params.out}@{result.version}",
+            "tag": result.tag,
+            "episodes written / unchanged": f"{result.written} / {result.unchanged}",
+            "branches computed / cached": f"{result.branches - cached} / {cached}",
+            "specs": ", ".join(p.spec.name for p in plans),
+        },
+    )
+    return result

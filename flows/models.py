@@ -1,0 +1,160 @@
+"""Flow parameters and results: pydantic models, so deployments and the UI see typed, validated fields."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from schemas.policy import TrainConfig
+
+DEFAULT_WORK_DIR = Path("runs/example")
+
+
+class _Params(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    results: Path | None = Field(
+        default=None, description="cached task results (default: $UMIGEN_RESULTS_DIR or ~/.umigen/results)"
+    )
+
+
+class CollectParams(_Params):
+    """Ingest session folders into one dataset commit."""
+
+    sessions: list[Path] = Field(min_length=1)
+    out: str = Field(min_length=1, description="dataset URI: a folder or s3://bucket/prefix")
+    calibration: Path | None = Field(default=None, description="overrides each session's calibration.yaml")
+    tag: str | None = None
+    points: int = Field(default=4096, gt=0)
+    voxel_m: float = Field(default=0.004, ge=0)
+    emit_events: bool = Field(default=True, description="emit umigen.session.collected per session")
+
+
+class CollectResult(BaseModel):
+    flow_run_id: str
+    dataset: str
+    version: int
+    tag: str | None
+    episode_ids: list[str]
+    sessions: list[str]
+    written: int
+
+
+class GenerateParams(_Params):
+    """Generate from one or more specs into ONE dataset commit."""
+
+    specs: list[Path] = Field(min_length=1)
+    out: str = Field(min_length=1, description="dataset URI: a folder or s3://bucket/prefix")
+    tag: str | None = Field(default=None, description="default: <spec names>-<hash of the inputs>")
+    min_episodes_per_task: int = Field(
+        default=8,
+        ge=1,
+        description="group placements with few perturbations into tasks of this many episodes",
+    )
+
+
+class GenerateResult(BaseModel):
+    flow_run_id: str
+    dataset: str
+    version: int
+    tag: str | None
+    episodes: int
+    written: int
+    unchanged: int
+    branches: int
+    cached_branches: int
+    commit_cached: bool
+
+
+class RegenerateParams(_Params):
+    """Generate into ``out`` from every episode of ``recorded`` with the spec ``template`` (its source
+    replaced). Two datasets: recorded and generated clouds differ in points per frame."""
+
+    template: Path
+    recorded: str = Field(min_length=1, description="dataset of ingested sessions")
+    out: str = Field(min_length=1, description="dataset of generated episodes")
+
+
+class EvalParams(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    tasks: list[str] = Field(min_length=1)
+    robots: list[str] = Field(min_length=1)
+    trials: int = Field(default=30, ge=1)
+    seed: int = 0
+    camera_size: int = Field(default=84, ge=8)
+    workers: int | None = Field(default=None, ge=1)
+
+
+class TrainSettings(BaseModel):
+    """What the pipeline trains: a policy preset of ``umigen.policy.make_config`` and the run length."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    policy: Literal["dp3", "idp3"] = "dp3"
+    preset: str = "cpu"
+    steps: int = Field(default=3000, ge=1)
+    batch_size: int = Field(default=128, ge=1)
+    seed: int = 42
+
+
+class TrainEvalParams(_Params):
+    """Train (if ``train``) and evaluate (if ``evaluate``) a checkpoint (trained, or ``checkpoint``)."""
+
+    train: TrainConfig | None = None
+    checkpoint: Path | None = None
+    evaluate: EvalParams | None = None
+
+
+class TrainEvalResult(BaseModel):
+    checkpoint: str | None
+    report_markdown: str | None
+    success_rates: dict[str, float] = {}
+
+
+class SimCollectParams(_Params):
+    task: str
+    robot: str
+    n: int = Field(ge=1)
+    out: str = Field(min_length=1)
+    seed: int = 0
+    points: int = Field(default=1024, gt=0)
+    camera_size: int = Field(default=84, ge=8)
+    tag: str | None = None
+
+
+class PipelineParams(_Params):
+    """End to end: sessions (default: the bundled example) → ingest → generate → materialise
+    [→ train → evaluate]."""
+
+    sessions: list[Path] | None = Field(default=None, description="default: make the bundled example")
+    spec: Path | None = Field(
+        default=None, description="spec applied to every session (required with sessions; its source is set)"
+    )
+    work_dir: Path = DEFAULT_WORK_DIR
+    out: str | None = Field(default=None, description="generated dataset URI (default: work_dir)")
+    recorded: str | None = Field(
+        default=None, description="ingested sessions' dataset (default: work_dir/recorded)"
+    )
+    n_demos: int = Field(default=3, ge=1)
+    runner: Literal["thread", "dask"] = "thread"
+    address: str | None = None
+    workers: int | None = Field(default=None, ge=1)
+    train: TrainSettings | None = None
+    evaluate: EvalParams | None = None
+
+    @property
+    def dataset(self) -> str:
+        return self.out or str(self.work_dir)
+
+    @property
+    def recorded_dataset(self) -> str:
+        return self.recorded or str(self.work_dir / "recorded")
+
+
+class PipelineResult(BaseModel):
+    collected: CollectResult
+    generated: GenerateResult
+    trained: TrainEvalResult | None = None

@@ -1,0 +1,154 @@
+"""How the ``umigen`` command runs flows: Prefect's settings, the temporary API server, task runners.
+
+Without ``PREFECT_API_URL`` Prefect starts a temporary ("ephemeral") API server on the first API call,
+after the caller has imported everything, and waits 5–16 s here for it: most of that is the server
+process importing Prefect's API. ``start_temporary_server`` starts that same server (Prefect's own
+command line) as the command's very first step, so its start-up overlaps the command's imports, input
+checks and job loading instead of following them; it stops when the command exits (or dies: the child
+gets SIGTERM when its parent does). With ``PREFECT_API_URL`` set, the configured server is used.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import ctypes
+import importlib.util
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+QUIET_ENV = {
+    "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
+    "PREFECT_LOGGING_HANDLERS_CONSOLE_LEVEL": "CRITICAL",
+    "PREFECT_LOGGING_HANDLERS_CONSOLE_FLOW_RUNS_LEVEL": "CRITICAL",
+    "PREFECT_LOGGING_HANDLERS_CONSOLE_TASK_RUNS_LEVEL": "CRITICAL",
+}
+"""Defaults the command sets (an explicit environment wins): no telemetry calls; Prefect's console
+logs off, since the command prints its own progress and one-line errors (``--verbose`` keeps them)."""
+
+SERVER_START_TIMEOUT_S = 120.0
+
+
+def configure_prefect(verbose: bool) -> None:
+    """Set the command's Prefect defaults in the environment, before Prefect is imported."""
+    for key, value in QUIET_ENV.items():
+        if verbose and key.startswith("PREFECT_LOGGING"):
+            continue
+        os.environ.setdefault(key, value)
+
+
+def _free_port() -> int:
+    with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when the parent dies, so a killed command leaves no server behind."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+class TemporaryServer:
+    """Prefect's API server in a child process, on 127.0.0.1 and a free port, for one command."""
+
+    def __init__(self) -> None:
+        self.port = _free_port()
+        self.url = f"http://127.0.0.1:{self.port}/api"
+        prefect_dir = Path(importlib.util.find_spec("prefect").origin).parent
+        env = {**os.environ, "PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1"}
+        env.pop("PREFECT_API_URL", None)
+        self.log = tempfile.TemporaryFile()  # noqa: SIM115  (open for the server's lifetime)
+        self.process = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "uvicorn",
+                "--app-dir",
+                str(prefect_dir.parent),
+                "--factory",
+                "prefect.server.api.server:create_app",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--log-level",
+                "error",
+                "--lifespan",
+                "on",
+            ],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=self.log,
+            preexec_fn=_die_with_parent,
+        )
+        atexit.register(self.stop)
+
+    def wait(self, timeout_s: float = SERVER_START_TIMEOUT_S) -> None:
+        """Block until the server answers its health check."""
+        import httpx
+
+        deadline = time.monotonic() + timeout_s
+        with httpx.Client(timeout=2.0) as client:
+            while time.monotonic() < deadline:
+                if self.process.poll() is not None:
+                    self.log.seek(0)
+                    err = self.log.read().decode(errors="replace")
+                    raise RuntimeError(f"the temporary Prefect server exited: {err.strip()[-2000:]}")
+                with contextlib.suppress(httpx.HTTPError):
+                    if client.get(f"{self.url}/health").status_code == 200:
+                        return
+                time.sleep(0.05)
+        raise RuntimeError(f"the temporary Prefect server did not answer within {timeout_s:.0f} s")
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+
+
+def start_temporary_server() -> TemporaryServer | None:
+    """Start a temporary server and point ``PREFECT_API_URL`` at it, unless an API URL is configured.
+
+    Call before Prefect is imported (its settings read the environment then); call ``wait()`` on the
+    result before the first flow runs.
+    """
+    if os.environ.get("PREFECT_API_URL"):
+        return None
+    server = TemporaryServer()
+    os.environ["PREFECT_API_URL"] = server.url
+    return server
+
+
+def task_runner(runner: str, address: str | None = None, workers: int | None = None) -> Any:
+    """A Prefect task runner: ``thread`` (this process) or ``dask`` (a cluster at ``address``, or a
+    local cluster of ``workers`` single-threaded processes)."""
+    if runner == "thread":
+        from prefect.task_runners import ThreadPoolTaskRunner
+
+        return ThreadPoolTaskRunner(max_workers=workers or os.cpu_count() or 1)
+    if runner == "dask":
+        from prefect_dask import DaskTaskRunner
+
+        if address:
+            return DaskTaskRunner(address=address)
+        n = workers or os.cpu_count() or 1
+        return DaskTaskRunner(
+            cluster_kwargs={
+                "n_workers": n,
+                "threads_per_worker": 1,
+                "processes": True,
+                "dashboard_address": None,
+            }
+        )
+    raise ValueError(f"--runner: expected thread or dask, got {runner!r}")

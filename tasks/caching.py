@@ -1,0 +1,272 @@
+"""Cache keys from content, stable across processes, and where cached results live.
+
+A task's key is ``sha256`` over (a) its inputs hashed by CONTENT, never by pickle: a pydantic model by
+its class and ``model_dump_json()``, an ``Episode`` by ``storage``'s content hash (metadata + array
+bytes), a numpy array by dtype, shape and bytes, a ``Path`` by the bytes of the file or of every file
+under the folder (dot-files skipped), containers element by element; an object with a
+``cache_fingerprint()`` method by what it returns (to leave out what does not change the result);
+anything else is refused rather than guessed; (b) the task function's source (Prefect's TASK_SOURCE);
+(c) the source files of the ``umigen`` modules the task runs (``code=``), so changing the algorithm
+invalidates its cached results too.
+
+Results are pickled raw (protocol 5, no base64) to ``<results>/results`` with the small metadata
+record, which Prefect looks cache keys up in, under ``<results>/keys``. ``<results>`` is
+``$UMIGEN_RESULTS_DIR`` or ``~/.umigen/results``; a flow binds another with ``bind``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import dataclasses
+import functools
+import hashlib
+import importlib.util
+import os
+import pickle
+import uuid
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from prefect import Task
+from prefect.cache_policies import TASK_SOURCE, CachePolicy
+from prefect.context import TaskRunContext
+from prefect.serializers import Serializer
+from pydantic import BaseModel
+
+from schemas.episode import Episode
+from storage.write import content_hash
+
+RESULTS_ENV = "UMIGEN_RESULTS_DIR"
+KEY_FORMAT = b"umigen-cache-key/1"
+
+
+def results_dir(explicit: Path | str | None = None) -> Path:
+    """Where cached task results live: ``explicit``, else ``$UMIGEN_RESULTS_DIR``, else ~/.umigen/results."""
+    if explicit:
+        return Path(explicit).expanduser().resolve()
+    env = os.environ.get(RESULTS_ENV)
+    return Path(env).expanduser().resolve() if env else Path.home() / ".umigen" / "results"
+
+
+def _chunk(h: Any, tag: bytes, data: bytes) -> None:
+    h.update(tag + len(data).to_bytes(8, "little") + data)
+
+
+def _feed_path(h: Any, path: Path) -> None:
+    if path.is_file():
+        _feed_file(h, path)
+    elif path.is_dir():
+        for f in sorted(p for p in path.rglob("*") if p.is_file() and not _hidden(p.relative_to(path))):
+            _chunk(h, b"n", f.relative_to(path).as_posix().encode())
+            _feed_file(h, f)
+    else:
+        _chunk(h, b"?", str(path).encode())
+
+
+def _hidden(rel: Path) -> bool:
+    return any(part.startswith(".") or part == "__pycache__" for part in rel.parts)
+
+
+def _feed_file(h: Any, path: Path) -> None:
+    inner = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            inner.update(block)
+    _chunk(h, b"f", inner.digest())
+
+
+def _feed(h: Any, value: Any) -> None:
+    if value is None:
+        _chunk(h, b"0", b"")
+    elif callable(getattr(value, "cache_fingerprint", None)):
+        _chunk(h, b"c", value.cache_fingerprint().encode())
+    elif isinstance(value, BaseModel):
+        _chunk(h, b"m", f"{type(value).__module__}.{type(value).__qualname__}".encode())
+        _chunk(h, b"j", value.model_dump_json().encode())
+    elif isinstance(value, Episode):
+        _chunk(h, b"e", episode_hash(value).encode())
+    elif isinstance(value, np.ndarray):
+        _chunk(h, b"a", f"{value.dtype.str}{value.shape}".encode())
+        data = memoryview(np.ascontiguousarray(value))
+        h.update(b"b" + data.nbytes.to_bytes(8, "little"))
+        h.update(data)
+    elif isinstance(value, Path):
+        _feed_path(h, value)
+    elif isinstance(value, bool | int | float | str | bytes):
+        _chunk(h, type(value).__name__.encode(), value if isinstance(value, bytes) else repr(value).encode())
+    elif isinstance(value, list | tuple):
+        _chunk(h, b"l", str(len(value)).encode())
+        for item in value:
+            _feed(h, item)
+    elif isinstance(value, dict):
+        _chunk(h, b"d", str(len(value)).encode())
+        for key in sorted(value, key=str):
+            _feed(h, str(key))
+            _feed(h, value[key])
+    else:
+        raise TypeError(f"no content hash for a {type(value).__name__}: give it a cache_fingerprint()")
+
+
+_episode_hashes: contextvars.ContextVar[dict[int, tuple[Episode, str]] | None] = contextvars.ContextVar(
+    "umigen_episode_hashes", default=None
+)
+
+
+def episode_hash(episode: Episode) -> str:
+    """``storage``'s content hash of ``episode``, computed once per ``remembering_hashes`` block."""
+    memo = _episode_hashes.get()
+    if memo is None:
+        return content_hash(episode)
+    hit = memo.get(id(episode))
+    if hit is None or hit[0] is not episode:
+        hit = memo[id(episode)] = (episode, content_hash(episode))
+    return hit[1]
+
+
+@contextlib.contextmanager
+def remembering_hashes() -> Iterator[None]:
+    token = _episode_hashes.set({})
+    try:
+        yield
+    finally:
+        _episode_hashes.reset(token)
+
+
+def fingerprint(*values: Any) -> str:
+    """The content hash (hex sha256) of ``values``, equal in every process for equal content."""
+    h = hashlib.sha256(KEY_FORMAT)
+    for value in values:
+        _feed(h, value)
+    return h.hexdigest()
+
+
+def _module_files(name: str) -> Iterable[tuple[str, Path]]:
+    """(name relative to the module, path) of a module's source file, or of every one of a package."""
+    spec = importlib.util.find_spec(name)
+    if spec is None or spec.origin is None:
+        raise ModuleNotFoundError(f"cache policy: no module {name!r}")
+    origin = Path(spec.origin)
+    if spec.submodule_search_locations:
+        return [(f.relative_to(origin.parent).as_posix(), f) for f in sorted(origin.parent.rglob("*.py"))]
+    return [(origin.name, origin)]
+
+
+@functools.cache
+def code_digest(modules: tuple[str, ...]) -> str:
+    """Hash of the source files of ``modules`` (a package: every ``.py`` under it)."""
+    h = hashlib.sha256(b"code")
+    for name in sorted(modules):
+        for rel, f in _module_files(name):
+            _chunk(h, b"n", f"{name}:{rel}".encode())
+            _feed_file(h, f)
+    return h.hexdigest()
+
+
+def code_version(modules: tuple[str, ...]) -> str:
+    """``umigen-<version>+<digest of modules' sources>``: the code version recorded in lineage."""
+    from umigen import __version__
+
+    return f"umigen-{__version__}+{code_digest(modules)[:12]}"
+
+
+@dataclasses.dataclass
+class ContentInputs(CachePolicy):
+    """Key from the task's inputs hashed by content (module docstring); ``exclude`` names are left out."""
+
+    exclude: tuple[str, ...] = ()
+
+    def compute_key(
+        self,
+        task_ctx: TaskRunContext,
+        inputs: dict[str, Any],
+        flow_parameters: dict[str, Any],
+        **kwargs: Any,
+    ) -> str | None:
+        return fingerprint({k: v for k, v in (inputs or {}).items() if k not in self.exclude})
+
+
+@dataclasses.dataclass
+class WhileOutputHolds(CachePolicy):
+    """The key of ``inner``, for a task whose output lives outside Prefect (files, a dataset): its
+    cached result is reused only while ``holds(inputs)`` says that output is still there; otherwise
+    (deleted, restored to an older version) the key gets a fresh salt and the task runs again. It must
+    be the task's outermost policy: the key it checks the key store for is the task's final key."""
+
+    inner: CachePolicy | None = None
+    holds: Callable[[dict[str, Any]], bool] | None = None
+
+    def compute_key(
+        self,
+        task_ctx: TaskRunContext,
+        inputs: dict[str, Any],
+        flow_parameters: dict[str, Any],
+        **kwargs: Any,
+    ) -> str | None:
+        assert self.inner is not None and self.holds is not None
+        with remembering_hashes():
+            key = self.inner.compute_key(task_ctx, inputs, flow_parameters, **kwargs)
+            if key is None or not self._recorded(key) or self.holds(inputs):
+                return key
+        return fingerprint(key, "redo", uuid.uuid4().hex)
+
+    def _recorded(self, key: str) -> bool:
+        """Whether the key store (a local folder) holds a record under ``key``."""
+        return isinstance(self.key_storage, str | Path) and (Path(self.key_storage) / key).is_file()
+
+
+@dataclasses.dataclass
+class CodeVersion(CachePolicy):
+    """Key from the source files of the ``umigen`` modules a task runs."""
+
+    modules: tuple[str, ...] = ()
+
+    def compute_key(
+        self,
+        task_ctx: TaskRunContext,
+        inputs: dict[str, Any],
+        flow_parameters: dict[str, Any],
+        **kwargs: Any,
+    ) -> str | None:
+        return code_digest(self.modules) if self.modules else None
+
+
+class RawPickle(Serializer):
+    """Pickle (protocol 5) without Prefect's base64 wrapping: for result files beside a key store."""
+
+    type: Literal["umigen-raw-pickle"] = "umigen-raw-pickle"
+
+    def dumps(self, obj: Any) -> bytes:
+        return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+
+    def loads(self, blob: bytes) -> Any:
+        return pickle.loads(blob)
+
+
+def cached(
+    code: tuple[str, ...] = (),
+    exclude: tuple[str, ...] = (),
+    holds: Callable[[dict[str, Any]], bool] | None = None,
+) -> dict[str, Any]:
+    """``@task`` options of a cached task: key from the inputs by content (less ``exclude``), the task
+    source and the ``code`` modules, reused only while ``holds(inputs)`` (if given); raw pickle
+    results; the default results dir."""
+    policy = ContentInputs(exclude=exclude) + TASK_SOURCE + CodeVersion(modules=code)
+    if holds is not None:
+        policy = WhileOutputHolds(inner=policy, holds=holds)
+    return {
+        "cache_policy": policy.configure(key_storage=results_dir() / "keys"),
+        "persist_result": True,
+        "result_serializer": RawPickle(),
+        "result_storage": results_dir() / "results",
+    }
+
+
+def bind(task: Task, results: Path | str | None) -> Task:
+    """``task`` with its results and cache keys under ``results`` (None: the default dir)."""
+    root = results_dir(results)
+    return task.with_options(
+        result_storage=root / "results", cache_policy=task.cache_policy.configure(key_storage=root / "keys")
+    )

@@ -1,0 +1,58 @@
+"""Fast checks of user input, run before Prefect starts so bad input fails in a second, writing nothing.
+
+Each raises ``schemas.InputError`` (one line: file, field, message) or returns quietly. The tasks repeat
+the full validation; these catch what is cheap to catch early.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from schemas.errors import InputError
+
+
+def check_session(session: Path, calibration: Path | None) -> None:
+    """The session folder parses and has a calibration (its own or ``calibration``)."""
+    from umigen.io.session_folder import read_session
+
+    rec = read_session(session, calibration)
+    if rec.calibration is None:
+        raise InputError(session / rec.files.calibration, "<file>", "no calibration: give --calibration FILE")
+
+
+def check_spec(spec_path: Path) -> None:
+    """The spec parses and its source exists."""
+    from storage.read import open_episodes
+    from umigen.generation.job import read_spec
+
+    spec = read_spec(spec_path)
+    if spec.source.format == "dp3-zarr":
+        uri = Path(spec.source.uri)
+        uri = uri if uri.is_absolute() else spec_path.parent / uri
+        if not uri.exists():
+            raise InputError(spec_path, "source.uri", f"{uri}: zarr not found")
+        return
+    try:
+        open_episodes(spec.source.uri)
+    except FileNotFoundError as err:
+        raise InputError(spec_path, "source.uri", f"no dataset ({err})") from None
+
+
+def check_dataset_uri(uri: str, field: str = "--out") -> None:
+    """An output URI that names a local path must not be an existing regular file."""
+    if "://" not in uri and Path(uri).is_file():
+        raise InputError(uri, field, "is a file, expected a dataset folder")
+
+
+def check_tag_free(uri: str, tag: str | None) -> None:
+    """A ``--tag`` must not already name a version other than the dataset's latest."""
+    if not tag:
+        return
+    from storage import list_tags, open_frames
+
+    try:
+        tags, latest = list_tags(uri), open_frames(uri).version
+    except FileNotFoundError:
+        return
+    if tag in tags and tags[tag] != latest:
+        raise InputError(uri, "--tag", f"{tag!r} already names version {tags[tag]}; choose another tag")

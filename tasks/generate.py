@@ -1,0 +1,169 @@
+"""Annotate (load and check a generation job) and generate one branch of its fan-out.
+
+``annotate`` parses the spec, loads its source episodes and their annotations and returns a small
+``JobPlan``; ``plan.branches()`` splits the fan-out into one ``Branch`` per source episode × placement,
+a placement's perturbations generated together. Prefect costs 6–80 ms per task run, so placements with
+few perturbations are grouped (consecutive placements, at least ``min_episodes`` episodes per task; with
+the Kiwi protocol's 9 perturbations a branch is exactly one placement). A branch's cache key covers only
+what its episodes depend on: the spec less the other placements and sources, its own placements, and
+its source episode's content; so editing one placement recomputes that placement's branches alone, and
+adding a source episode computes only the new source's branches. A worker
+loads the job itself (once per process) from the spec, so only the small plan travels to Dask workers;
+it checks the sources still hash the same.
+"""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+from prefect import task
+from pydantic import BaseModel, ConfigDict
+
+from schemas.annotation import Annotation
+from schemas.episode import Episode
+from schemas.generation import GenerationSpec
+from storage.write import content_hash, stored_hashes
+from tasks.caching import cached, code_digest, fingerprint
+from umigen.generation import GenerationJob, load_job
+from umigen.generation.job import read_spec, spec_hash
+
+GENERATION_CODE = ("umigen.generation", "umigen.geometry", "umigen.segmentation", "umigen.io.dp3_zarr")
+
+
+class Branch(BaseModel):
+    """One generate task: source episode ``source_index`` of a job × placements ``placement_ids``."""
+
+    model_config = ConfigDict(frozen=True)
+
+    spec_path: str
+    spec: GenerationSpec
+    source_index: int
+    n_sources: int
+    source_id: str
+    source_hash: str
+    placement_ids: list[int]
+    episodes: int
+
+    @property
+    def name(self) -> str:
+        first, last = self.placement_ids[0], self.placement_ids[-1]
+        return f"{self.source_id}-p{first}" + (f"-{last}" if last != first else "")
+
+    def cache_fingerprint(self) -> str:
+        """What this branch's episodes depend on: the spec less its path, its source list and the other
+        placements and sources' boxes; this source's content and boxes; its placements. So adding a
+        source episode to the spec, or editing another placement, leaves this branch's key alone."""
+        rest = self.spec.model_dump(mode="json", exclude={"placements", "source", "episodes", "objects"})
+        boxes = [(o.name, o.role, o.boxes(self.n_sources)[self.source_index]) for o in self.spec.objects]
+        mine = [(p, self.spec.placements[p]) for p in self.placement_ids]
+        return fingerprint(rest, boxes, mine, self.source_hash)
+
+
+class JobPlan(BaseModel):
+    """A checked generation job: its spec, source episodes (ids, content hashes), annotations."""
+
+    model_config = ConfigDict(frozen=True)
+
+    spec_path: str
+    spec: GenerationSpec
+    spec_hash: str
+    source_ids: list[str]
+    source_hashes: list[str]
+    annotations: list[Annotation]
+    perturbations: int
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self.source_ids) * len(self.spec.placements) * self.perturbations
+
+    def branches(self, min_episodes: int = 1) -> list[Branch]:
+        """One branch per source × group of consecutive placements of ``>= min_episodes`` episodes."""
+        n = len(self.spec.placements)
+        size = min(n, max(1, -(-min_episodes // self.perturbations)))
+        groups = [list(range(p, min(p + size, n))) for p in range(0, n, size)]
+        return [
+            Branch(
+                spec_path=self.spec_path,
+                spec=self.spec,
+                source_index=i,
+                n_sources=len(self.source_ids),
+                source_id=sid,
+                source_hash=self.source_hashes[i],
+                placement_ids=group,
+                episodes=len(group) * self.perturbations,
+            )
+            for i, sid in enumerate(self.source_ids)
+            for group in groups
+        ]
+
+
+def source_fingerprint(spec_path: Path) -> str:
+    """A cheap content hash of what ``spec_path``'s source holds: the zarr's files, or the stored
+    content hashes of the Lance episodes it selects (``annotate`` loads and checks them for real)."""
+    spec = read_spec(spec_path)
+    if spec.source.format == "dp3-zarr":
+        uri = Path(spec.source.uri)
+        return fingerprint(uri if uri.is_absolute() else spec_path.parent / uri)
+    hashes = stored_hashes(spec.source.uri)
+    wanted = spec.source.episodes if spec.source.episodes is not None else sorted(hashes)
+    return fingerprint([(eid, hashes.get(eid)) for eid in wanted])
+
+
+def warm_up(spec_paths: list[Path]) -> None:
+    """Do the first-use work of ``annotate`` ahead (imports, code digest), e.g. while the API starts."""
+    code_digest(GENERATION_CODE)
+    if any(read_spec(p).source.format == "dp3-zarr" for p in spec_paths):
+        import umigen.io.dp3_zarr  # noqa: F401  (zarr is slow to import)
+
+
+_jobs: dict[tuple[str, str], GenerationJob] = {}
+_jobs_lock = threading.Lock()
+
+
+def _remember(job: GenerationJob) -> None:
+    with _jobs_lock:
+        _jobs[(str(job.spec_path), job.spec_hash)] = job
+
+
+def job_of(branch: Branch) -> GenerationJob:
+    """The branch's job, loaded once per process, its source checked against the plan's hash."""
+    with _jobs_lock:
+        key = (branch.spec_path, spec_hash(branch.spec))
+        job = _jobs.get(key)
+        if job is None:
+            job = _jobs[key] = load_job(branch.spec_path, branch.spec)
+    got = content_hash(job.sources[branch.source_index].episode)
+    if got != branch.source_hash:
+        raise RuntimeError(
+            f"{branch.spec_path}: source: episode {branch.source_id} changed since it was annotated"
+        )
+    return job
+
+
+@task(name="annotate", task_run_name="annotate-{spec_path.stem}", **cached(code=GENERATION_CODE))
+def annotate(spec_path: Path, sources: str) -> JobPlan:
+    """Load and check the job of ``spec_path`` (``sources``: its ``source_fingerprint``, for the key)."""
+    job = load_job(spec_path)
+    _remember(job)
+    return JobPlan(
+        spec_path=str(spec_path),
+        spec=job.spec,
+        spec_hash=job.spec_hash,
+        source_ids=[s.episode.meta.episode_id for s in job.sources],
+        source_hashes=[content_hash(s.episode) for s in job.sources],
+        annotations=job.annotations,
+        perturbations=job.spec.perturbations.count,
+    )
+
+
+@task(
+    name="generate",
+    task_run_name="generate-{branch.name}",
+    **cached(code=GENERATION_CODE),
+)
+def generate_branch(branch: Branch) -> list[Episode]:
+    """The generated episodes of one source episode × its placements (all their perturbations)."""
+    job = job_of(branch)
+    variants = [v for v in job.variants if v.placement_id in branch.placement_ids]
+    return job.generate(branch.source_index, variants)

@@ -1,0 +1,27 @@
+"""Ingest one handheld session folder: parse it, apply its calibration, return the calibrated episode."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from prefect import task
+
+from schemas.episode import Episode
+from tasks.caching import cached
+from tasks.progress import report
+from umigen.calibration import IngestOptions, calibrate_session
+from umigen.io.session_folder import read_session
+
+INGEST_CODE = ("umigen.calibration", "umigen.io.session_folder", "umigen.io.csv_tables", "umigen.geometry")
+
+
+@task(name="ingest-session", task_run_name="ingest-{session.name}", **cached(code=INGEST_CODE))
+def ingest_session(
+    session: Path, calibration: Path | None = None, options: IngestOptions | None = None
+) -> Episode:
+    """The calibrated episode of ``session`` (calibration: ``calibration`` or the session's own)."""
+    rec = read_session(session, calibration)
+    step = f"ingest {session.name}"
+    return calibrate_session(
+        rec, None, options or IngestOptions(), progress=lambda i: report(step, i, rec.num_frames)
+    )

@@ -1,0 +1,40 @@
+"""Materialise episodes into a dataset as one tagged Lance commit with lineage.
+
+Its cache key is the content of what it writes (target URI, episodes, tag, lineage; not the flow run
+id), so a re-run that would write the same thing is Cached instead of repeated. The cached result is
+trusted only while the dataset still holds those episodes (``WhileOutputHolds``): after the dataset was
+deleted or restored to an older version, the write runs again.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from prefect import task
+
+from schemas.episode import Episode
+from storage import MaterialiseResult, materialise
+from storage.write import stored_hashes
+from tasks.caching import cached, episode_hash
+
+
+def dataset_holds(inputs: dict[str, Any]) -> bool:
+    """Whether the dataset at ``inputs["uri"]`` holds every one of ``inputs["episodes"]`` as given."""
+    stored = stored_hashes(inputs["uri"])
+    return all(stored.get(e.meta.episode_id) == episode_hash(e) for e in inputs["episodes"])
+
+
+@task(
+    name="materialise",
+    task_run_name="materialise-{tag}",
+    **cached(exclude=("flow_run_id",), holds=dataset_holds),
+)
+def materialise_episodes(
+    uri: str,
+    episodes: list[Episode],
+    tag: str | None = None,
+    lineage: dict[str, str] | None = None,
+    flow_run_id: str | None = None,
+) -> MaterialiseResult:
+    """Write ``episodes`` to the dataset at ``uri`` in one commit per table (``storage.materialise``)."""
+    return materialise(uri, episodes, tag=tag, lineage=lineage, flow_run_id=flow_run_id)

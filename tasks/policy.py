@@ -1,0 +1,70 @@
+"""Train a 3D diffusion policy on a dataset version and evaluate a checkpoint in simulation.
+
+Thin wrappers over ``umigen.policy.train`` and ``umigen.policy.evaluate``, imported when first run (a
+missing ``policy`` extra is an ``UnavailableError`` error, never a silent skip). Training is keyed by its
+config and the content hashes of the dataset version it reads, and reused only while its final
+checkpoint exists; evaluation by the checkpoint folder's content and the trial settings.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from prefect import task
+
+from schemas.policy import EvalReport, TrainConfig
+from storage.read import open_episodes
+from tasks.caching import cached, fingerprint
+from tasks.optional import require
+
+POLICY_CODE = ("umigen.policy",)
+SIM_CODE = ("umigen.sim",)
+
+
+def dataset_fingerprint(ref: str) -> str:
+    """Content hash of the dataset version ``ref`` (``URI``, ``URI@version`` or ``URI@tag``)."""
+    t = open_episodes(ref).to_table(columns=["episode_id", "content_hash"])
+    return fingerprint(sorted(zip(t["episode_id"].to_pylist(), t["content_hash"].to_pylist(), strict=True)))
+
+
+def train_config(
+    dataset: str, out_dir: Path, policy: str = "dp3", preset: str = "cpu", **fields: Any
+) -> TrainConfig:
+    """A ``TrainConfig`` of ``policy``'s ``preset`` (``umigen.policy.make_config``), other fields given."""
+    make_config = require("umigen.policy", "make_config", "policy")
+    return TrainConfig(dataset=dataset, out_dir=out_dir, policy=make_config(policy, preset), **fields)
+
+
+def final_checkpoint(config: TrainConfig) -> Path:
+    return config.out_dir / "checkpoints" / f"{config.steps:06d}"
+
+
+def _trained(inputs: dict[str, Any]) -> bool:
+    return final_checkpoint(inputs["config"]).is_dir()
+
+
+@task(name="train", **cached(code=POLICY_CODE, holds=_trained))
+def train_policy(config: TrainConfig, data: str) -> Path:
+    """Train per ``config`` (``data``: ``dataset_fingerprint(config.dataset)``, for the key);
+    returns the final checkpoint folder."""
+    return Path(require("umigen.policy", "train", "policy")(config))
+
+
+@task(
+    name="evaluate",
+    task_run_name="evaluate-{checkpoint.name}",
+    **cached(code=(*POLICY_CODE, *SIM_CODE), exclude=("workers",)),
+)
+def evaluate_policy(
+    checkpoint: Path,
+    tasks: list[str],
+    robots: list[str],
+    trials: int,
+    seed: int = 0,
+    camera_size: int = 84,
+    workers: int | None = None,
+) -> EvalReport:
+    """Success counts of ``checkpoint`` per task × robot over ``trials`` seeded rollouts."""
+    evaluate = require("umigen.policy", "evaluate", "policy")
+    return evaluate(checkpoint, tasks, robots, trials, seed, workers=workers, camera_size=camera_size)

@@ -1,0 +1,40 @@
+"""The inbox watcher: settled session folders are ingested once (collect flow), bad ones reported."""
+
+from __future__ import annotations
+
+import shutil
+
+from deploy.watcher import Inbox, ingest_ready
+from flows.models import CollectResult
+from schemas.errors import InputError
+from tests.flows.support import example_sessions
+
+
+def test_a_session_is_taken_once_settled_and_once_per_content(tmp_path):
+    inbox = Inbox(tmp_path)
+    (tmp_path / "s1").mkdir()
+    (tmp_path / "s1" / "session.json").write_text("{}")
+    (tmp_path / "not-a-session").mkdir()
+    assert inbox.ready() == []  # first sight: maybe still being written
+    [(folder, digest)] = inbox.ready()
+    assert folder == tmp_path / "s1"
+    inbox.mark(folder, digest)
+    assert inbox.ready() == [] and Inbox(tmp_path).ready(settle=False) == []  # remembered on disk
+    (tmp_path / "s1" / "poses.csv").write_text("changed")
+    assert [f for f, _ in inbox.ready(settle=False)] == [tmp_path / "s1"]
+
+
+def test_ready_sessions_are_ingested_and_a_broken_one_is_reported(tmp_path, prefect_api):
+    inbox_dir = tmp_path / "inbox"
+    good = example_sessions(inbox_dir)[0]
+    broken = inbox_dir / "broken"
+    shutil.copytree(good, broken)
+    (broken / "frames.csv").write_text("frame,timestamp_s\n0,1.0\n0,2.0\n")
+    out = ingest_ready(
+        Inbox(inbox_dir), str(tmp_path / "recorded"), results=tmp_path / "results", settle=False
+    )
+    errors = [o for o in out if isinstance(o, InputError)]
+    done = [o for o in out if isinstance(o, CollectResult)]
+    assert len(errors) == 1 and "broken/frames.csv: frame:" in str(errors[0])
+    assert [r.episode_ids for r in done] == [["umigen-example-seed0-demo0"]]
+    assert ingest_ready(Inbox(inbox_dir), str(tmp_path / "recorded"), settle=False) == []

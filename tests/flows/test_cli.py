@@ -1,0 +1,208 @@
+"""The ``umigen`` command: help on every verb, one-line errors that write nothing, and a real run."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from flows.cli import app
+from storage import list_versions, materialise
+from tests.flows.support import QUIET, ROOT, example_sessions, toy_sources, toy_spec
+from tests.generation.synthetic import synthetic_episode
+
+VERBS = [
+    [],
+    ["ingest"],
+    ["generate"],
+    ["train"],
+    ["eval"],
+    ["pipeline"],
+    ["serve"],
+    ["sim", "collect"],
+    *[["data", v] for v in ("versions", "tags", "show", "diff", "export", "restore")],
+]
+
+
+def umigen(
+    *args: str, env: dict[str, str] | None = None, timeout: float = 300
+) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "flows.cli", *args],
+        env={**os.environ, **QUIET, "PYTHONPATH": str(ROOT), **(env or {})},
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.mark.parametrize("verb", VERBS, ids=lambda v: " ".join(v) or "umigen")
+def test_every_verb_has_help(verb):
+    r = CliRunner().invoke(app, [*verb, "--help"])
+    assert r.exit_code == 0 and "Usage" in r.output
+
+
+def test_help_is_fast_and_imports_no_prefect():
+    code = "import sys\nfrom flows.cli import app\nprint('prefect' in sys.modules, 'lance' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cli")
+    toy_sources(str(root / "src"))
+    materialise(str(root / "src"), [synthetic_episode(seed=5)], tag="old")  # version 2 (then 3)
+    materialise(str(root / "src"), [synthetic_episode(seed=6)])
+    session = example_sessions(root / "sessions")[0]
+    no_cal = root / "no-cal"
+    no_cal.mkdir()
+    for f in session.rglob("*"):
+        if f.is_file() and f.name != "calibration.yaml":
+            (no_cal / f.relative_to(session)).parent.mkdir(parents=True, exist_ok=True)
+            (no_cal / f.relative_to(session)).write_bytes(f.read_bytes())
+    good = toy_spec(root / "t.yaml", str(root / "src")).read_text()
+    bad = root / "bad.yaml"
+    bad.write_text(good.replace("points: 256", "points: -5"))
+    missing_zarr = root / "missing-zarr.yaml"
+    data = yaml.safe_load(good)
+    missing_zarr.write_text(yaml.safe_dump({**data, "source": {"uri": "no.zarr", "format": "dp3-zarr"}}))
+
+    return {"root": root, "session": session, "no_cal": no_cal, "bad": bad, "missing_zarr": missing_zarr}
+
+
+BAD = {
+    "spec-field": (
+        ["generate", "{bad}", "--out", "{out}"],
+        "{bad}: points: Input should be greater than 0",
+    ),
+    "spec-missing": (
+        ["generate", "{root}/nope.yaml", "--out", "{out}"],
+        "{root}/nope.yaml: <file>: spec not found",
+    ),
+    "spec-source": (
+        ["generate", "{missing_zarr}", "--out", "{out}"],
+        "{missing_zarr}: source.uri: {root}/no.zarr",
+    ),
+    "runner": (
+        ["generate", "{root}/t.yaml", "--out", "{out}", "--runner", "mpi"],
+        "<command line>: --runner: expected thread or dask",
+    ),
+    "tag-taken": (
+        ["generate", "{root}/t.yaml", "--out", "{root}/src", "--tag", "old"],
+        "{root}/src: --tag: 'old' already names version 2",
+    ),
+    "session-missing": (
+        ["ingest", "{root}/nope", "--out", "{out}"],
+        "{root}/nope: <folder>: session folder not found",
+    ),
+    "calibration": (
+        ["ingest", "{no_cal}", "--out", "{out}"],
+        "{no_cal}/calibration.yaml: <file>: no calibration",
+    ),
+    "dataset-missing": (["data", "show", "{out}"], "{out}/episodes.lance: version latest: "),
+    "export-episode": (
+        ["data", "export", "{root}/src", "{root}/x.zarr", "--episode", "zz"],
+        "{root}/src: --episode: ",
+    ),
+    "bad-ref": (["data", "show", "{root}/src@"], "{root}/src@: version: expected URI@<number|tag>"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_input_prints_one_line_exits_2_and_writes_nothing(case, inputs, prefect_api):
+    args, expected = BAD[case]
+    values = {k: str(v) for k, v in inputs.items()} | {"out": str(inputs["root"] / f"out-{case}")}
+    before = list_versions(str(inputs["root"] / "src"))
+    r = umigen(*(a.format(**values) for a in args), env={"PREFECT_API_URL": prefect_api})
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0].startswith("error: " + expected.format(**values)), lines[0]
+    assert r.stdout == "" and not Path(values["out"]).exists()
+    assert not (inputs["root"] / "x.zarr").exists()
+    assert list_versions(str(inputs["root"] / "src")) == before
+
+
+def test_generate_then_every_data_verb(inputs, prefect_api, tmp_path):
+    spec = toy_spec(tmp_path / "spec.yaml", str(inputs["root"] / "src"))
+    out = str(tmp_path / "ds")
+    r = umigen(
+        "generate",
+        str(spec),
+        "--out",
+        out,
+        "--results",
+        str(tmp_path / "res"),
+        env={"PREFECT_API_URL": prefect_api},
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"{out}@1 (tag toy-") and "54 episodes, 54 written" in r.stdout
+    tag = r.stdout.split("(tag ")[1].split(")")[0]
+    cli = CliRunner()
+    versions = cli.invoke(app, ["data", "versions", out])
+    assert versions.exit_code == 0 and versions.output.startswith("1\t") and tag in versions.output
+    assert cli.invoke(app, ["data", "tags", out]).output == f"{tag}\t1\n"
+    show = cli.invoke(app, ["data", "show", f"{out}@{tag}"])
+    assert show.output.startswith(f"{out}@1: 54 episodes, 1620 frames") and "from toy-0 p0 q0" in show.output
+    export = cli.invoke(
+        app, ["data", "export", out, str(tmp_path / "x.zarr"), "--episode", "toy-toy-0-p000-q0"]
+    )
+    assert export.exit_code == 0 and export.output.endswith(": 1 episodes\n")
+    restore = cli.invoke(app, ["data", "restore", out, "1"])
+    assert restore.output == f"{out}@2\n"
+    assert cli.invoke(app, ["data", "diff", out, "1", "2"]).output == ""
+
+
+def _servers() -> int:
+    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+    return ps.count("prefect.server.api.server:create_app")
+
+
+def test_without_a_server_the_command_starts_a_temporary_one_and_leaves_nothing_running(inputs, tmp_path):
+    spec = toy_spec(tmp_path / "spec.yaml", str(inputs["root"] / "src"))
+    before = _servers()
+    env = {k: v for k, v in os.environ.items() if k != "PREFECT_API_URL"} | {
+        "PREFECT_HOME": str(tmp_path / "home")
+    }
+    r = subprocess.run(
+        [sys.executable, "-m", "flows.cli", "generate", str(spec), "--out", str(tmp_path / "ds")],
+        env={**env, **QUIET, "PYTHONPATH": str(ROOT), "UMIGEN_RESULTS_DIR": str(tmp_path / "res")},
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "54 episodes" in r.stdout and (tmp_path / "res" / "keys").is_dir()
+    assert _servers() == before
+
+
+@pytest.mark.slow
+def test_the_bundled_example_pipeline_runs_end_to_end(prefect_api, tmp_path):
+    """``umigen pipeline`` as the README runs it (one demo instead of three, to be quicker)."""
+    r = umigen(
+        "pipeline",
+        "--work-dir",
+        str(tmp_path / "example"),
+        "--n-demos",
+        "1",
+        "--results",
+        str(tmp_path / "r"),
+        env={"PREFECT_API_URL": prefect_api},
+        timeout=900,
+    )
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith(
+        f"collected: {tmp_path / 'example' / 'recorded'}@1 (tag umigen-example-seed0-demo0-"
+    )
+    assert (
+        lines[1].startswith(f"generated: {tmp_path / 'example'}@1 (tag kiwi-")
+        and "72 episodes, 72 written" in lines[1]
+    )

@@ -1,0 +1,64 @@
+"""Scale-out: the same fan-out on a local Dask cluster (prefect-dask), and datasets on S3 (moto)."""
+
+from __future__ import annotations
+
+import pytest
+
+from flows.generate import generate
+from flows.models import GenerateParams
+from flows.runtime import task_runner
+from storage import list_versions, read_episodes
+from storage.write import content_hash, stored_hashes
+from tests.flows.support import SOURCE_IDS, toy_sources, toy_spec
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    root = tmp_path_factory.mktemp("scale")
+    toy_sources(str(root / "src"))
+    return root, toy_spec(root / "spec.yaml", str(root / "src"))
+
+
+def test_the_fan_out_runs_unchanged_on_a_dask_cluster(toy, prefect_api):
+    root, spec = toy
+    threads = generate(GenerateParams(specs=[spec], out=str(root / "threads"), results=root / "r-threads"))
+    flow = generate.with_options(task_runner=task_runner("dask", workers=2))
+    dask = flow(GenerateParams(specs=[spec], out=str(root / "dask"), results=root / "r-dask"))
+    assert dask.cached_branches == 0 and dask.episodes == threads.episodes
+    assert stored_hashes(str(root / "dask")) == stored_hashes(str(root / "threads"))
+
+
+@pytest.fixture
+def s3(monkeypatch):
+    """A moto S3 server on 127.0.0.1 and a bucket; AWS_* point storage (Lance) at it."""
+    import boto3
+    from moto.server import ThreadedMotoServer
+
+    server = ThreadedMotoServer(ip_address="127.0.0.1", port=0)
+    server.start()
+    host, port = server.get_host_and_port()
+    endpoint = f"http://{host}:{port}"
+    for key, value in {
+        "AWS_ENDPOINT_URL": endpoint,
+        "AWS_ACCESS_KEY_ID": "testing",
+        "AWS_SECRET_ACCESS_KEY": "testing",
+        "AWS_REGION": "us-east-1",
+    }.items():
+        monkeypatch.setenv(key, value)
+    boto3.client("s3", endpoint_url=endpoint, region_name="us-east-1").create_bucket(Bucket="umigen")
+    yield "s3://umigen"
+    server.stop()
+
+
+def test_datasets_live_on_s3_compatible_storage(s3, tmp_path, prefect_api):
+    src, out = f"{s3}/src", f"{s3}/generated"
+    toy_sources(src)
+    spec = toy_spec(tmp_path / "spec.yaml", src)
+    params = GenerateParams(specs=[spec], out=out, results=tmp_path / "results")
+    first = generate(params)
+    assert first.written == first.episodes == len(SOURCE_IDS) * 3 * 9
+    again = generate(params)
+    assert again.cached_branches == again.branches and again.commit_cached
+    assert [v.version for v in list_versions(out)] == [1]
+    back = read_episodes(out, ["toy-toy-1-p002-q8"])[0]
+    assert content_hash(back) == stored_hashes(out)["toy-toy-1-p002-q8"]

@@ -1,0 +1,88 @@
+"""ingest, materialise, the example spec, and the optional policy / sim tasks (``task.fn``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from schemas.errors import InputError
+from storage import restore_version
+from storage.write import content_hash
+from tasks.example import example_spec
+from tasks.ingest import IngestOptions, ingest_session
+from tasks.materialise import dataset_holds, materialise_episodes
+from tasks.optional import UnavailableError
+from tasks.policy import evaluate_policy, train_config
+from tasks.sim import collect_expert
+from tasks.specs import write_spec
+from tests.flows.support import example_sessions
+from umigen.calibration import calibrate_session
+from umigen.generation import load_job
+from umigen.io.session_folder import read_session
+
+OPTIONS = IngestOptions(points=512)
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    return example_sessions(tmp_path_factory.mktemp("sessions"))[0]
+
+
+def test_ingest_is_read_session_then_calibrate_session(session):
+    ep = ingest_session.fn(session, None, OPTIONS)
+    direct = calibrate_session(read_session(session), None, OPTIONS)
+    assert content_hash(ep) == content_hash(direct)
+    assert ep.meta.episode_id == "umigen-example-seed0-demo0" and ep.num_points == 512
+
+
+def test_ingest_of_a_broken_session_names_the_file_and_field(session, tmp_path):
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    for f in session.iterdir():
+        if f.is_file():  # no depth/ folder
+            (broken / f.name).write_bytes(f.read_bytes())
+    with pytest.raises(InputError, match=r"broken/depth/000000\.png: depth: image missing"):
+        ingest_session.fn(broken, None, OPTIONS)
+
+
+def test_materialise_writes_once_and_knows_when_the_dataset_lost_it(session, tmp_path):
+    ep = ingest_session.fn(session, None, OPTIONS)
+    uri = str(tmp_path / "ds")
+    first = materialise_episodes.fn(uri, [ep], tag="a")
+    assert first.episodes_written == 1 and dataset_holds({"uri": uri, "episodes": [ep]})
+    moved = dataclasses.replace(ep, meta=ep.meta.model_copy(update={"episode_id": "b"}))
+    materialise_episodes.fn(uri, [moved])
+    restore_version(uri, first.frames_version)
+    assert dataset_holds({"uri": uri, "episodes": [ep]})
+    assert not dataset_holds({"uri": uri, "episodes": [moved]})
+
+
+def test_the_example_spec_fits_its_session_and_follows_the_kiwi_protocol(session, tmp_path):
+    ep = ingest_session.fn(session, None, OPTIONS)
+    uri = str(tmp_path / "ds")
+    materialise_episodes.fn(uri, [ep])
+    spec = example_spec(session, uri, ep.meta.episode_id)
+    assert len(spec.placements) == 8 and spec.perturbations.count == 9
+    assert spec.rest == "static" and spec.vao.enabled and spec.vao.camera.mount == "wrist"
+    job = load_job(write_spec(spec, tmp_path / "spec.yaml"))
+    assert job.num_episodes == 72
+    out = job.generate(0, job.variants[:1])[0]
+    assert out.meta.lineage.vao and out.point_cloud.shape[1:] == (1024, 6)
+    assert np.all(out.point_count > 100)
+
+
+def test_missing_optional_parts_raise_a_clear_error(monkeypatch):
+    monkeypatch.setitem(sys.modules, "umigen.sim", None)
+    with pytest.raises(
+        UnavailableError, match=r"umigen\.sim\.collect_expert_episodes is unavailable.*'sim' extra"
+    ):
+        collect_expert.fn("lift", "Panda", 1)
+    monkeypatch.setitem(sys.modules, "umigen.policy", None)
+    with pytest.raises(UnavailableError, match=r"umigen\.policy\.make_config .*'policy' extra"):
+        train_config("ds", Path("unused"), "dp3")
+    with pytest.raises(UnavailableError, match=r"umigen\.policy\.evaluate"):
+        evaluate_policy.fn(None, ["lift"], ["Panda"], 1)
