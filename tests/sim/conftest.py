@@ -1,0 +1,5 @@
+"""Simulation tests render on the CPU through EGL; set that before anything imports MuJoCo."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")

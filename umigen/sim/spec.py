@@ -1,0 +1,131 @@
+"""What each benchmark task is: horizon, workspace crop, scene objects, and the cameras used.
+
+Pure data, no robosuite import. All coordinates are in the ``base`` frame of the dataset, which is the
+robosuite world frame (z up, table top at z = 0.8 m), shared by every arm.
+
+A *scene object* is a body whose pose the benchmark records (``Episode.extras["object_poses"]``, one
+(K, 7) xyz + qxyzw row block per frame, in ``TaskSpec.objects`` order) and can re-place for replay:
+
+- ``free``:  a loose object on a free joint (set through ``qpos``)
+- ``fixed``: a static body (moved by editing ``model.body_pos`` / ``body_quat``)
+- ``slide``: the moving part of an articulation (its pose follows from its joint; recorded, not placed)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+ROBOTS: tuple[str, ...] = ("Panda", "UR5e", "Kinova3", "IIWA")
+"""Arms of the benchmark; all carry the same gripper, so the wrist view is the same on each."""
+
+GRIPPER = "PandaGripper"
+WRIST_CAMERA = "robot0_eye_in_hand"
+FRONT_CAMERA = "agentview"
+CONTROL_FREQ_HZ = 20
+DEPTH_RANGE_M = (0.01, 2.5)
+"""Depth kept when turning a depth image into points (beyond: sky / walls)."""
+
+ObjectKind = Literal["free", "fixed", "slide"]
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """A body the benchmark records: ``name`` (placement key), MuJoCo ``body`` and ``joint`` names, and
+    for a ``slide`` part the ``parent`` object it rides on."""
+
+    name: str
+    body: str
+    kind: ObjectKind
+    joint: str | None = None
+    parent: str | None = None
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One task: episode ``horizon`` (control steps), crop box ``workspace`` ((2, 3) min/max corners, base
+    frame) and the recorded ``objects`` (the first is the manipulated one)."""
+
+    name: str
+    horizon: int
+    workspace: tuple[tuple[float, float, float], tuple[float, float, float]]
+    objects: tuple[SceneObject, ...]
+
+    def workspace_array(self) -> np.ndarray:
+        """The crop box as a (2, 3) float64 array of min and max corners."""
+        return np.asarray(self.workspace, dtype=np.float64)
+
+    def object(self, name: str) -> SceneObject:
+        for obj in self.objects:
+            if obj.name == name:
+                return obj
+        known = ", ".join(o.name for o in self.objects)
+        raise KeyError(f"task {self.name} has no object {name!r} (known: {known})")
+
+
+# Crop just above the table top (z = 0.8) so the table itself is left out; the box is large enough that
+# the gripper, which every wrist frame sees, stays inside it throughout the tasks.
+_TABLE_BOX = ((-0.45, -0.45, 0.805), (0.45, 0.45, 1.5))
+
+SPECS: dict[str, TaskSpec] = {
+    "Lift": TaskSpec(
+        "Lift",
+        horizon=150,
+        workspace=_TABLE_BOX,
+        objects=(SceneObject("cube", "cube_main", "free", "cube_joint0"),),
+    ),
+    "Stack": TaskSpec(
+        "Stack",
+        horizon=250,
+        workspace=_TABLE_BOX,
+        objects=(
+            SceneObject("cubeA", "cubeA_main", "free", "cubeA_joint0"),
+            SceneObject("cubeB", "cubeB_main", "free", "cubeB_joint0"),
+        ),
+    ),
+    "PickPlaceCan": TaskSpec(
+        "PickPlaceCan",
+        horizon=300,
+        # bin floors' top is at z = 0.82
+        workspace=((-0.2, -0.6, 0.825), (0.4, 0.65, 1.5)),
+        objects=(
+            SceneObject("can", "Can_main", "free", "Can_joint0"),
+            SceneObject("bin", "bin2", "fixed"),
+        ),
+    ),
+    "NutAssemblySquare": TaskSpec(
+        "NutAssemblySquare",
+        horizon=400,
+        workspace=_TABLE_BOX,
+        objects=(
+            SceneObject("nut", "SquareNut_main", "free", "SquareNut_joint0"),
+            SceneObject("peg", "peg1", "fixed"),
+        ),
+    ),
+    "CloseDrawer": TaskSpec(
+        "CloseDrawer",
+        horizon=150,
+        workspace=_TABLE_BOX,
+        objects=(
+            SceneObject("drawer", "cabinet_drawer", "slide", "cabinet_slide", parent="cabinet"),
+            SceneObject("cabinet", "cabinet_main", "fixed"),
+        ),
+    ),
+}
+
+TASKS: tuple[str, ...] = tuple(SPECS)
+
+
+def task_spec(task: str) -> TaskSpec:
+    """The spec of ``task``, or ValueError naming the known tasks."""
+    if task not in SPECS:
+        raise ValueError(f"unknown task {task!r}; known: {', '.join(TASKS)}")
+    return SPECS[task]
+
+
+def check_robot(robot: str) -> str:
+    if robot not in ROBOTS:
+        raise ValueError(f"unknown robot {robot!r}; known: {', '.join(ROBOTS)}")
+    return robot
