@@ -21,7 +21,8 @@ def sessions(tmp_path_factory):
     return example_sessions(tmp_path_factory.mktemp("sessions"))
 
 
-def collected_events(episode_id: str, timeout_s: float = 20.0) -> list:
+def collected_events(episode_id: str, dataset: str, timeout_s: float = 20.0) -> list:
+    """The collection events about ``episode_id`` written to ``dataset`` (other tests share the API)."""
     from prefect.client.orchestration import get_client
     from prefect.events.filters import EventFilter, EventNameFilter, EventResourceFilter
 
@@ -32,7 +33,11 @@ def collected_events(episode_id: str, timeout_s: float = 20.0) -> list:
     deadline = time.monotonic() + timeout_s
     with get_client(sync_client=True) as client:
         while True:
-            events = client.read_events(filter=flt, limit=50).events
+            events = [
+                e
+                for e in client.read_events(filter=flt, limit=50).events
+                if e.payload.get("dataset") == dataset
+            ]
             if events or time.monotonic() > deadline:
                 return events
             time.sleep(0.3)
@@ -45,7 +50,7 @@ def test_collect_commits_the_episode_emits_the_event_and_reruns_cached(sessions,
     eid = "umigen-example-seed0-demo0"
     assert r.episode_ids == [eid] and r.written == 1 and r.version == 1 and r.tag.startswith(eid)
     assert read_episodes(out)[0].num_points == 512
-    events = collected_events(eid)
+    events = collected_events(eid, out)
     assert len(events) == 1 and events[0].payload == {
         "session": str(sessions[0]),
         "episode_id": eid,
