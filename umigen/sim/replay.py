@@ -24,6 +24,7 @@ import numpy as np
 from schemas.episode import Episode
 from umigen.sim.env import SimEnv
 from umigen.sim.fidelity import symmetric_nn_distance, unseen_share
+from umigen.sim.parallel import run_jobs
 from umigen.sim.scene import apply_placement, poses_from_array
 from umigen.sim.spec import DEPTH_RANGE_M, task_spec
 
@@ -124,8 +125,6 @@ def replay_parallel(
 ) -> list[ReplayResult]:
     """Replay episodes of any tasks and arms in ``workers`` spawned processes (one env per process,
     ``chunk`` episodes per process); results in ``episodes`` order."""
-    from umigen.sim.parallel import run_jobs
-
     sources = sources or {}
     groups: dict[tuple[str, str], list[int]] = {}
     for i, e in enumerate(episodes):
