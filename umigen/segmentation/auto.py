@@ -33,15 +33,19 @@ FINGER_RADIUS_M = 0.06
 def gripper_events(
     gripper: np.ndarray, closed_when: Literal["low", "high"] = "low"
 ) -> tuple[int, int | None]:
-    """``(close, open)``: the first frame the gripper is closed, and the first frame after it open again."""
+    """``(close, open)``: the first frame the gripper is closed after being open, then open again."""
     g = np.asarray(gripper, dtype=np.float64)
     span = g.max() - g.min()
     if span <= 0:
         raise ValueError("the gripper never changes: no grasp to annotate")
     closed = (g - g.min()) / span < 0.5 if closed_when == "low" else (g - g.min()) / span > 0.5
-    if closed[0]:
-        raise ValueError("the gripper is closed at the first frame")
-    close = int(np.argmax(closed))
+    first_open = int(np.argmax(~closed))
+    if closed[first_open]:
+        raise ValueError("the gripper is never open")
+    after = np.flatnonzero(closed[first_open:])
+    if after.size == 0:
+        raise ValueError("the gripper never closes")
+    close = first_open + int(after[0])
     reopened = np.flatnonzero(~closed[close:])
     return close, (close + int(reopened[0])) if reopened.size else None
 
