@@ -9,7 +9,6 @@ import dataclasses
 import hashlib
 from pathlib import Path
 
-import yaml
 from pydantic import ValidationError
 
 from schemas.annotation import Annotation, AnnotationSet
@@ -21,6 +20,7 @@ from umigen.generation.annotate import annotation_from_spec
 from umigen.generation.sources import SourceEpisode, load_sources
 from umigen.generation.synthesize import generate_variants
 from umigen.generation.variants import Variant, expand_variants
+from umigen.io.yaml_model import read_yaml_model
 from umigen.segmentation.auto import auto_annotation
 
 
@@ -55,16 +55,7 @@ class GenerationJob:
 
 def read_spec(path: Path) -> GenerationSpec:
     """Parse a YAML or JSON generation spec; errors name the file and the field."""
-    if not path.is_file():
-        raise InputError(path, "<file>", "spec not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise InputError(path, "<yaml>", f"invalid YAML ({err})") from None
-    try:
-        return GenerationSpec.model_validate(data)
-    except ValidationError as err:
-        raise InputError.from_validation(path, err) from None
+    return read_yaml_model(path, GenerationSpec, "spec")
 
 
 def spec_hash(spec: GenerationSpec) -> str:

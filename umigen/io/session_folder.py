@@ -17,7 +17,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-import yaml
 from PIL import Image, UnidentifiedImageError
 from pydantic import BaseModel, ConfigDict, ValidationError
 from scipy.spatial.transform import Rotation
@@ -26,6 +25,7 @@ from schemas.calibration import Calibration
 from schemas.errors import InputError
 from schemas.session import SessionManifest
 from umigen.io.csv_tables import read_numeric_csv
+from umigen.io.yaml_model import read_yaml_model
 
 POSE_COLUMNS = ("timestamp_s", "tx", "ty", "tz", "qx", "qy", "qz", "qw")
 QUATERNION_NORM_TOLERANCE = 1e-3
@@ -138,16 +138,7 @@ def read_manifest(root: Path) -> tuple[SessionManifest, SessionFiles]:
 
 def read_calibration(path: Path) -> Calibration:
     """Parse a ``calibration.yaml`` (DESIGN.md §4.1) into a validated Calibration."""
-    if not path.is_file():
-        raise InputError(path, "<file>", "missing")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise InputError(path, "<yaml>", f"invalid YAML ({err})") from None
-    try:
-        return Calibration.model_validate(data)
-    except ValidationError as err:
-        raise InputError.from_validation(path, err) from None
+    return read_yaml_model(path, Calibration, "calibration")
 
 
 def _poses(path: Path) -> tuple[np.ndarray, np.ndarray]:
