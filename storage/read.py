@@ -6,7 +6,7 @@ import dataclasses
 from collections.abc import Sequence
 
 import lance
-import pyarrow.compute as pc
+import numpy as np
 
 from schemas.episode import Episode
 from storage.arrow_codec import episode_from_tables
@@ -83,12 +83,13 @@ def read_episodes(ref: DatasetRef | str, episode_ids: Sequence[str] | None = Non
         return []
     frames = open_frames(ref)
     quoted = ", ".join("'" + i.replace("'", "''") + "'" for i in wanted)
-    table = frames.to_table(filter=f"episode_id IN ({quoted})")
-    out = []
-    for eid in wanted:
-        rows = table.filter(pc.equal(table["episode_id"], eid))
-        out.append(episode_from_tables(meta[eid], rows))
-    return out
+    table = frames.to_table(filter=f"episode_id IN ({quoted})").sort_by("episode_id")
+    ids = table["episode_id"].to_numpy(zero_copy_only=False)
+    bounds = np.flatnonzero(ids[1:] != ids[:-1]) + 1
+    starts = np.concatenate([[0], bounds])
+    ends = np.concatenate([bounds, [len(ids)]])
+    rows = {ids[s]: table.slice(s, e - s) for s, e in zip(starts, ends, strict=True)}
+    return [episode_from_tables(meta[eid], rows[eid]) for eid in wanted]
 
 
 def read_episode(ref: DatasetRef | str, episode_id: str) -> Episode:

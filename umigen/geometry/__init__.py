@@ -2,7 +2,7 @@
 
 from umigen.geometry.camera import deproject_depth, project_points, visible_mask
 from umigen.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
-from umigen.geometry.sampling import farthest_point_indices, sample_points, voxel_downsample_indices
+from umigen.geometry.sampling import farthest_point_indices, voxel_downsample_indices
 from umigen.geometry.transforms import (
     apply,
     compose,
@@ -27,7 +27,6 @@ __all__ = [
     "project_points",
     "rot6d_to_matrix",
     "rot_z",
-    "sample_points",
     "translation",
     "visible_mask",
     "voxel_downsample_indices",

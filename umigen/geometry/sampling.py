@@ -39,18 +39,3 @@ def voxel_downsample_indices(points: np.ndarray, voxel_m: float) -> np.ndarray:
     flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
     _, first = np.unique(flat, return_index=True)
     return np.sort(first)
-
-
-def sample_points(points: np.ndarray, n: int, voxel_m: float = 0.0) -> tuple[np.ndarray, int]:
-    """Reduce ``points`` (M, C) to exactly ``n`` rows: voxel thinning, then FPS, then zero padding.
-
-    Returns ``(sampled (n, C), count)`` where the first ``count`` rows are real points and the rest are
-    zero padding (``count < n`` only when fewer than ``n`` points survive thinning).
-    """
-    idx = voxel_downsample_indices(points, voxel_m) if voxel_m > 0 else np.arange(len(points))
-    if len(idx) < n and voxel_m > 0:
-        idx = np.arange(len(points))
-    chosen = idx[farthest_point_indices(points[idx], n)]
-    out = np.zeros((n, points.shape[1]), dtype=points.dtype)
-    out[: len(chosen)] = points[chosen]
-    return out, len(chosen)
