@@ -7,6 +7,7 @@ anything is written.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -138,34 +139,61 @@ def generate(
 
 @app.command()
 def train(
-    dataset: Annotated[str, typer.Argument(help="URI, URI@<version> or URI@<tag>")],
+    dataset: Annotated[str, typer.Option(help="URI, URI@<version> or URI@<tag>")],
     out: Annotated[Path, typer.Option("--out", "-o", help="checkpoint folder")],
     policy: Annotated[str, typer.Option(help="dp3 | idp3")] = "dp3",
+    obs: Annotated[str, typer.Option(help="camera whose cloud the policy sees: wrist | front")] = "wrist",
+    frame: Annotated[
+        str | None, typer.Option(help="frame of the cloud: base | cam (default: dp3 base, idp3 cam)")
+    ] = None,
     preset: Annotated[str, typer.Option(help="policy preset: cpu | published")] = "cpu",
     steps: int = 3000,
     batch_size: int = 128,
+    lr: Annotated[float, typer.Option(help="peak learning rate (AdamW, cosine decay)")] = 1e-4,
     seed: int = 42,
     results: Results = None,
     verbose: Verbose = False,
 ) -> None:
     """Train a 3D diffusion policy (umigen.policy) on a dataset version."""
+    from umigen.policy.runtime import reexec_with_malloc_tuning
+
+    reexec_with_malloc_tuning()  # glibc tuned for DP3's activations: 1.3-1.9x faster CPU steps
     session = Session(verbose)
     with user_errors():
         from flows.models import TrainEvalParams
         from flows.train_eval import train_eval
         from tasks.policy import train_config
 
-        cfg = train_config(dataset, out, policy, preset, steps=steps, batch_size=batch_size, seed=seed)
+        cfg = train_config(
+            dataset,
+            out,
+            policy,
+            preset,
+            obs=obs,
+            frame=frame,
+            lr=lr,
+            steps=steps,
+            batch_size=batch_size,
+            seed=seed,
+            progress=sys.stderr.isatty(),
+        )
         session.ready()
         r = train_eval(TrainEvalParams(train=cfg, results=results))
     typer.echo(f"checkpoint: {r.checkpoint}")
 
 
+def _names(values: list[str]) -> list[str]:
+    """Repeated and comma-separated option values as one list: ``["a,b", "c"]`` → ``[a, b, c]``."""
+    return [name.strip() for value in values for name in value.split(",") if name.strip()]
+
+
 @app.command("eval")
 def evaluate(
-    checkpoint: Annotated[Path, typer.Argument(help="checkpoint folder")],
-    task: Annotated[list[str], typer.Option(help="sim task (repeat for several)")],
-    robot: Annotated[list[str], typer.Option(help="robot arm (repeat for several)")],
+    checkpoint: Annotated[Path, typer.Option(help="checkpoint folder")],
+    task: Annotated[list[str], typer.Option(help="sim task(s): comma-separated or repeated")],
+    robots: Annotated[
+        list[str], typer.Option("--robots", "--robot", help="robot arm(s): comma-separated or repeated")
+    ],
     trials: int = 30,
     seed: int = 0,
     workers: Workers = None,
@@ -182,7 +210,12 @@ def evaluate(
         from flows.train_eval import train_eval
 
         ev = EvalParams(
-            tasks=task, robots=robot, trials=trials, seed=seed, camera_size=camera_size, workers=workers
+            tasks=_names(task),
+            robots=_names(robots),
+            trials=trials,
+            seed=seed,
+            camera_size=camera_size,
+            workers=workers,
         )
         session.ready()
         r = train_eval(TrainEvalParams(checkpoint=checkpoint, evaluate=ev, results=results))
@@ -191,9 +224,9 @@ def evaluate(
 
 @sim_app.command("collect")
 def sim_collect(
-    task: Annotated[str, typer.Argument(help="sim task")],
-    robot: Annotated[str, typer.Argument(help="robot arm")],
-    n: Annotated[int, typer.Option("--n", "-n", help="episodes")],
+    task: Annotated[str, typer.Option(help="sim task")],
+    robot: Annotated[str, typer.Option(help="robot arm")],
+    n: Annotated[int, typer.Option("--episodes", "-n", help="successful episodes to keep")],
     out: Out,
     seed: int = 0,
     points: int = 1024,

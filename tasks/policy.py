@@ -12,12 +12,18 @@ from pathlib import Path
 from typing import Any
 
 from prefect import task
+from pydantic import ValidationError
 
-from schemas.policy import EvalReport, TrainConfig
+from schemas import InputError
+from schemas.policy import EvalReport, OptimizerConfig, TrainConfig
 from storage.read import open_episodes
 from tasks.caching import cached, fingerprint
 from tasks.optional import require
+from umigen.policy.factory import POLICIES
 
+PRESETS = ("cpu", "published")
+CAMERAS = ("wrist", "front")
+FRAMES = ("base", "cam")
 POLICY_CODE = ("umigen.policy",)
 SIM_CODE = ("umigen.sim",)
 
@@ -29,11 +35,36 @@ def dataset_fingerprint(ref: str) -> str:
 
 
 def train_config(
-    dataset: str, out_dir: Path, policy: str = "dp3", preset: str = "cpu", **fields: Any
+    dataset: str,
+    out_dir: Path,
+    policy: str = "dp3",
+    preset: str = "cpu",
+    *,
+    obs: str = "wrist",
+    frame: str | None = None,
+    lr: float | None = None,
+    **fields: Any,
 ) -> TrainConfig:
-    """A ``TrainConfig`` of ``policy``'s ``preset`` (``umigen.policy.make_config``), other fields given."""
+    """A ``TrainConfig`` of ``policy``'s ``preset`` (``umigen.policy.make_config``) on the ``obs``
+    camera's cloud in ``frame`` (default: the policy's own, DP3 base and iDP3 cam), other fields given."""
     make_config = require("umigen.policy", "make_config", "policy")
-    return TrainConfig(dataset=dataset, out_dir=out_dir, policy=make_config(policy, preset), **fields)
+    choices = {"--policy": (policy, POLICIES), "--preset": (preset, PRESETS), "--obs": (obs, CAMERAS)}
+    choices["--frame"] = (frame or "base", FRAMES)
+    for option, (value, allowed) in choices.items():
+        if value not in allowed:
+            raise InputError("<command line>", option, f"expected one of {', '.join(allowed)}, got {value!r}")
+    views = {"camera": obs, **({"frame": frame} if frame is not None else {})}
+    optimizer = {"optimizer": OptimizerConfig(lr=lr)} if lr is not None else {}
+    try:
+        return TrainConfig(
+            dataset=dataset,
+            out_dir=out_dir,
+            policy=make_config(policy, preset, **views),
+            **optimizer,
+            **fields,
+        )
+    except ValidationError as err:
+        raise InputError.from_validation("<command line>", err) from None
 
 
 def final_checkpoint(config: TrainConfig) -> Path:

@@ -11,7 +11,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from flows.cli import app
+from flows.cli import _names, app
 from storage import list_versions, materialise
 from tests.flows.support import QUIET, ROOT, example_sessions, toy_sources, toy_spec
 from tests.generation.synthetic import synthetic_episode
@@ -112,6 +112,22 @@ BAD = {
         "{root}/src: --episode: ",
     ),
     "bad-ref": (["data", "show", "{root}/src@"], "{root}/src@: version: expected URI@<number|tag>"),
+    "train-obs": (
+        ["train", "--dataset", "{root}/src", "--out", "{out}", "--obs", "side"],
+        "<command line>: --obs: expected one of wrist, front, got 'side'",
+    ),
+    "train-policy": (
+        ["train", "--dataset", "{root}/src", "--out", "{out}", "--policy", "act"],
+        "<command line>: --policy: expected one of dp3, idp3, got 'act'",
+    ),
+    "train-front-in-cam": (
+        ["train", "--dataset", "{root}/src", "--out", "{out}", "--obs", "front", "--frame", "cam"],
+        "<command line>: <root>: the front camera's cloud exists in the base frame only",
+    ),
+    "eval-checkpoint": (
+        ["eval", "--checkpoint", "{out}", "--task", "Lift", "--robots", "Panda,UR5e"],
+        "{out}: <file>: checkpoint folder not found",
+    ),
 }
 
 
@@ -157,6 +173,10 @@ def test_generate_then_every_data_verb(inputs, prefect_api, tmp_path):
     restore = cli.invoke(app, ["data", "restore", out, "1"])
     assert restore.output == f"{out}@2\n"
     assert cli.invoke(app, ["data", "diff", out, "1", "2"]).output == ""
+
+
+def test_list_options_take_commas_and_repeats():
+    assert _names(["Panda,UR5e", "Kinova3", " IIWA ,"]) == ["Panda", "UR5e", "Kinova3", "IIWA"]
 
 
 def _servers() -> int:
@@ -206,3 +226,23 @@ def test_the_bundled_example_pipeline_runs_end_to_end(prefect_api, tmp_path):
         lines[1].startswith(f"generated: {tmp_path / 'example'}@1 (tag kiwi-")
         and "72 episodes, 72 written" in lines[1]
     )
+
+
+def test_sim_collect_train_and_eval_from_the_command_line(prefect_api, tmp_path):
+    """The policy workflow as a user types it: expert demos → W-DP3 → success counts on two arms."""
+    env = {"PREFECT_API_URL": prefect_api, "UMIGEN_RESULTS_DIR": str(tmp_path / "res")}
+    data, run = str(tmp_path / "lift"), tmp_path / "run"
+    collect = ["sim", "collect", "--task", "Lift", "--robot", "Panda", "--episodes", "1", "--out", data]
+    r = umigen(*collect, "--points", "128", "--tag", "demo", env=env)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"{data}@1 (tag demo): 1 episodes")
+    train = ["train", "--dataset", f"{data}@demo", "--out", str(run), "--obs", "wrist", "--frame", "base"]
+    r = umigen(*train, "--steps", "2", "--batch-size", "4", env=env)
+    assert r.returncode == 0, r.stderr
+    checkpoint = run / "checkpoints" / "000002"
+    assert r.stdout.strip() == f"checkpoint: {checkpoint}"
+    evaluate = ["eval", "--checkpoint", str(checkpoint), "--task", "Lift", "--robots", "Panda,UR5e"]
+    r = umigen(*evaluate, "--trials", "1", "--workers", "1", env=env)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[:3] == ["| Task | Panda | UR5e |", "|---|---|---|", r.stdout.splitlines()[2]]
+    assert r.stdout.splitlines()[2].startswith("| Lift | ") and r.stdout.count("/1") == 2

@@ -140,7 +140,10 @@ def generate_variants(
         clouds, counts = _resampled(xyz, rgb, ep.point_count, spec.points)
     else:
         xyz = move_points(ep.point_cloud[..., :3], labels, M)
-        clouds = np.concatenate([xyz, np.broadcast_to(rgb, (*xyz.shape[:3], 3))], axis=-1).astype(np.float32)
+        clouds = np.concatenate([xyz, np.broadcast_to(rgb, (*xyz.shape[:3], 3))], axis=-1)
+        # C order: each episode's cloud one block (move_points leaves the variant axis innermost), which
+        # pickling, content hashing and the Arrow conversion then read without copying.
+        clouds = clouds.astype(np.float32, order="C")
         counts = np.broadcast_to(ep.point_count, (len(variants), T)).copy()
     out = []
     for b, v in enumerate(variants):

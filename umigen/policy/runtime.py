@@ -5,7 +5,7 @@ unmapped each time. ``MALLOC_MMAP_MAX_=0 MALLOC_TRIM_THRESHOLD_=100000000000`` k
 (1.3–1.9x faster training steps measured on CPU; 1.5x for the cpu preset in ``bench/policy.py``).
 glibc reads them once, at process start, so a command that trains calls
 ``reexec_with_malloc_tuning()`` first thing: it re-executes the same command line with the variables
-set (``bench/policy.py`` does; so can ``umigen train``). Setting them in the shell works too:
+set (``umigen train`` and ``bench/policy.py`` do). Setting them in the shell works too:
 ``MALLOC_MMAP_MAX_=0 MALLOC_TRIM_THRESHOLD_=100000000000 python -m ...``.
 """
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from schemas import InputError
@@ -90,12 +91,14 @@ def prefetched(make: Callable[[int], dict], steps: range) -> Iterator[dict]:
 
 
 def _progress(enabled: bool) -> Progress:
+    """The training bar, on stderr (stdout stays for results)."""
     return Progress(
         TextColumn("train"),
         BarColumn(),
         MofNCompleteColumn(),
         TextColumn("loss {task.fields[loss]:.4f}"),
         TimeRemainingColumn(),
+        console=Console(stderr=True),
         disable=not enabled,
     )
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-import open3d as o3d
 
 from schemas.annotation import Annotation, Box, ObjectLabel, Stage
 from schemas.episode import Episode
@@ -57,6 +56,8 @@ def detect_objects(
 
     ``ee_xyz`` (T, 3) is the end-effector trajectory; ``close``/``open_`` the gripper event frames.
     """
+    import open3d as o3d  # 0.4-0.6 s to import: only specs that ask for automatic annotation pay it
+
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
     o3d.utility.random.seed(0)
     plane, _ = pcd.segment_plane(PLANE_DISTANCE_M, 3, 500)
