@@ -150,6 +150,7 @@ def train(
     steps: int = 3000,
     batch_size: int = 128,
     lr: Annotated[float, typer.Option(help="peak learning rate (AdamW, cosine decay)")] = 1e-4,
+    device: Annotated[str, typer.Option(help="cpu | cuda | cuda:N")] = "cpu",
     seed: int = 42,
     results: Results = None,
     verbose: Verbose = False,
@@ -175,6 +176,7 @@ def train(
             steps=steps,
             batch_size=batch_size,
             seed=seed,
+            device=device,
             progress=sys.stderr.isatty(),
         )
         session.ready()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import yaml
 from pydantic import ValidationError
@@ -52,8 +53,33 @@ def test_a_box_that_holds_no_point_is_refused():
         {"name": "cube", "role": "manipulated", "bbox": [[2.0, 2.0, 2.0], [2.1, 2.1, 2.1]]},
         {"name": "bin", "role": "target", "bbox": [[0.46, -0.19, 0.0], [0.54, -0.11, 0.07]]},
     ]
-    with pytest.raises(InputError, match=r"objects.0.bbox: holds no point of episode toy's first frame"):
+    with pytest.raises(
+        InputError, match=r"objects.0.bbox: holds no point of episode toy's frames before the gr"
+    ):
         annotate(synthetic_spec(objects=objects))
+
+
+def _hidden_at_first(episode, box):
+    """``episode`` with the points in ``box`` moved out of view at frame 0 (the wrist camera comes
+    upon the object only during the approach)."""
+    lo, hi = np.asarray(box)
+    inside = np.all((episode.point_cloud[0, :, :3] >= lo) & (episode.point_cloud[0, :, :3] <= hi), axis=1)
+    episode.point_cloud[0, inside, :3] = -10.0
+    return episode
+
+
+def test_with_rest_static_the_object_need_only_be_seen_before_its_grasp():
+    spec = synthetic_spec()
+    episode = _hidden_at_first(synthetic_episode(), spec.objects[0].bbox)
+    ann = annotation_from_spec(spec, 0, 1, source_episode(episode, spec), "spec.yaml")
+    assert ann.object("cube").box.min == tuple(spec.objects[0].bbox[0])
+
+
+def test_with_rest_robot_the_object_must_be_seen_in_the_first_frame():
+    spec = synthetic_spec(rest="robot")
+    episode = _hidden_at_first(synthetic_episode(), spec.objects[0].bbox)
+    with pytest.raises(InputError, match=r"objects.0.bbox: holds no point of episode toy's first frame"):
+        annotation_from_spec(spec, 0, 1, source_episode(episode, spec), "spec.yaml")
 
 
 def test_a_placement_naming_an_unknown_object_is_refused(tmp_path):

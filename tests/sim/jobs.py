@@ -135,3 +135,16 @@ def _shifted(episode: Episode, shift: np.ndarray, placement: dict) -> Episode:
         update={"placement": placement, "episode_id": episode.meta.episode_id + "-m"}
     )
     return dataclasses.replace(episode, meta=meta, point_cloud=move(episode.point_cloud), action=action)
+
+
+def generate_and_replay(task: str, robot: str, placement: dict[str, list[float]]) -> list[ReplayResult]:
+    """One expert demo of ``task``, its generated copies for ``placement`` (VAO off, on), replayed."""
+    import tempfile
+    from pathlib import Path
+
+    from umigen.sim.generation_specs import generate_from
+
+    (source,) = collect_expert_episodes(task, robot, 1, seed=0, points=512)
+    with tempfile.TemporaryDirectory() as d:
+        generated = [generate_from([source], Path(d) / f"vao{v}", [placement], bool(v))[0] for v in (0, 1)]
+    return replay_all(generated, {source.meta.episode_id: source})

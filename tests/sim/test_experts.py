@@ -74,3 +74,13 @@ def test_every_task_replays_its_demonstration_and_a_shifted_copy() -> None:
         assert np.nanmedian(itself.nn_distance_m) < 0.002 and np.nanmax(itself.nn_distance_m) < 0.006, task
         if task != "PickPlaceCan":  # there the start bin, which the wrist camera sees, stays put
             assert np.nanmedian(moved.nn_distance_m) < 0.005, task
+
+
+def test_a_generated_can_demo_replays_and_vao_shows_what_the_camera_sees() -> None:
+    """PickPlaceCan, can moved 3 cm: the wrist camera first sees the can during the approach (not at
+    frame 0), the carry to the unmoved bin is replanned, and VAO drops what the camera could not see."""
+    placement = {"can": [0.03, -0.02, 0.0]}
+    ((off, on),) = run_jobs(jobs.generate_and_replay, [("PickPlaceCan", "Panda", placement)], workers=1)
+    assert off.success and on.success
+    assert np.nanmean(on.unseen_share) < 0.5 * np.nanmean(off.unseen_share)
+    assert np.nanmean(on.nn_distance_m) < np.nanmean(off.nn_distance_m)

@@ -1,0 +1,139 @@
+"""Generation specs (DESIGN.md §5) for simulated expert demos, annotated from their privileged state.
+
+What a user annotates by hand on a handheld demo — the manipulated object's box at rest, and the
+stages — is read here from a simulated episode's ``extras["object_poses"]``, its gripper events and the
+end-effector's distance to the objects, so generated demos can be replayed against the simulator
+(``umigen.sim.replay``). Specs use ``rest: static`` (the wrist-camera case) and absolute actions.
+
+- **Lift**: approach (motion), then one skill on the cube to the end.
+- **PickPlaceCan**: approach (motion); grasp and lift (skill on the can, which the wrist camera often
+  sees only during the approach, not at frame 0); carry (motion, replanned); lower, release and retreat
+  (skill on the bin, the target, which is never moved: so the can is still set down in its compartment).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from schemas.episode import Episode
+from umigen.segmentation.auto import gripper_events
+from umigen.sim.experts.can import CARRY_Z
+
+PLACED: dict[str, tuple[str, float]] = {"Lift": ("cube", 0.05), "PickPlaceCan": ("can", 0.03)}
+"""Task → (the object a placement moves, the half-range of its x and y offsets in m)."""
+REPLAY_EXTRAS = ("object_poses", "joint_pos")
+"""Extras of a source episode its generated episodes carry, to rebuild the scene for a replay."""
+LIFT_APPROACH_M = 0.08
+CAN_APPROACH_M = 0.11  # the can expert waits 10 cm above the can before descending
+CARRY_BAND_M = 0.02  # within this of CARRY_Z the end-effector is carrying
+
+
+def random_placements(task: str, n: int, seed: int = 0) -> list[dict[str, list[float]]]:
+    """``n`` placements moving ``task``'s object by uniform x, y offsets within its range."""
+    name, reach = _placed(task)
+    offsets = np.random.default_rng(seed).uniform(-reach, reach, (n, 2))
+    return [{name: [float(x), float(y), 0.0]} for x, y in offsets]
+
+
+def generation_spec(
+    episode: Episode, dataset: str, placements: list[dict[str, list[float]]], vao: bool
+) -> dict[str, Any]:
+    """A spec (as YAML-ready data) generating ``placements`` from ``episode``, stored in ``dataset``."""
+    _placed(episode.meta.task)
+    build = lift_parts if episode.meta.task == "Lift" else can_parts
+    objects, stages = build(episode)
+    return {
+        "name": f"{episode.meta.task.lower()}-vao{int(vao)}",
+        "source": {"uri": dataset, "format": "lance", "episodes": [episode.meta.episode_id]},
+        "state": {"position": [0, 3], "rotation6d": [3, 9]},
+        "action": {"position": [0, 3], "rotation6d": [3, 9], "kind": "absolute"},
+        "rest": "static",
+        "objects": objects,
+        "stages": stages,
+        "placements": placements,
+        "points": episode.num_points,
+        "vao": {
+            "enabled": vao,
+            "intrinsics": episode.meta.intrinsics.model_dump(),
+            "camera": {"mount": "wrist", "T_ee_cam": episode.meta.T_ee_cam.matrix},
+            "depth_range_m": [0.01, 2.0],
+        },
+    }
+
+
+def lift_parts(episode: Episode) -> tuple[list[dict], list[dict]]:
+    """Lift's objects and stages: approach, then a skill on the cube."""
+    cube = episode.extras["object_poses"][0, 0, :3]
+    close, _ = gripper_events(episode.gripper)
+    box = _box(cube, (-0.035, -0.035, -0.015), (0.035, 0.035, 0.04))
+    stages = [
+        {"kind": "motion", "until": _approach_start(episode, cube, close, LIFT_APPROACH_M)},
+        {"kind": "skill", "object": "cube"},
+    ]
+    return [{"name": "cube", "role": "manipulated", "bbox": box}], stages
+
+
+def can_parts(episode: Episode) -> tuple[list[dict], list[dict]]:
+    """PickPlaceCan's objects and stages: approach, skill on the can, carry, skill on the bin."""
+    can, bin_ = episode.extras["object_poses"][0, 0, :3], episode.extras["object_poses"][0, 1, :3]
+    close, release = gripper_events(episode.gripper)
+    if release is None:
+        raise ValueError(f"episode {episode.meta.episode_id}: the gripper never reopens")
+    z = episode.ee_pose[:, 2]
+    lifted = close + int(np.flatnonzero(z[close:] >= CARRY_Z - CARRY_BAND_M)[0])
+    lowering = int(np.flatnonzero(z[:release] >= CARRY_Z - CARRY_BAND_M)[-1]) + 1
+    objects = [
+        {"name": "can", "role": "manipulated", "bbox": _box(can, (-0.04, -0.04, -0.04), (0.04, 0.04, 0.07))},
+        {"name": "bin", "role": "target", "bbox": _box(bin_, (-0.2, -0.25, 0.0), (0.2, 0.25, 0.1))},
+    ]
+    stages = [
+        {"kind": "motion", "until": _approach_start(episode, can, close, CAN_APPROACH_M)},
+        {"kind": "skill", "object": "can", "until": lifted},
+        {"kind": "motion", "until": lowering},
+        {"kind": "skill", "object": "bin"},
+    ]
+    return objects, stages
+
+
+def _placed(task: str) -> tuple[str, float]:
+    if task not in PLACED:
+        raise ValueError(f"no generation spec for sim task {task!r}; known: {sorted(PLACED)}")
+    return PLACED[task]
+
+
+def _box(centre: np.ndarray, lo: tuple[float, ...], hi: tuple[float, ...]) -> list[list[float]]:
+    return [(centre + lo).tolist(), (centre + hi).tolist()]
+
+
+def _approach_start(episode: Episode, xyz: np.ndarray, before: int, radius: float) -> int:
+    """The first frame of the last stretch before frame ``before`` within ``radius`` of ``xyz``."""
+    dist = np.linalg.norm(episode.ee_pose[:before, :3] - xyz, axis=1)
+    return int(np.flatnonzero(dist > radius)[-1]) + 1
+
+
+def generate_from(
+    sources: list[Episode], work: Path, placements: list[dict[str, list[float]]], vao: bool
+) -> list[Episode]:
+    """Generated episodes of ``placements`` from each expert episode in ``sources``.
+
+    The sources are stored as a dataset under ``work`` and each spec written there as YAML (what a user
+    would keep); every generated episode carries its source's ``object_poses`` and ``joint_pos`` extras,
+    so it replays on its own (``umigen.sim.replay``).
+    """
+    from storage import materialise
+    from umigen.generation import load_job
+
+    dataset = work / "sources"
+    materialise(str(dataset), sources)
+    out = []
+    for src in sources:
+        path = work / f"{src.meta.episode_id}-vao{int(vao)}.yaml"
+        path.write_text(yaml.safe_dump(generation_spec(src, str(dataset), placements, vao)))
+        for episode in load_job(path).generate(0):
+            episode.extras.update({k: src.extras[k] for k in REPLAY_EXTRAS if k in src.extras})
+            out.append(episode)
+    return out
