@@ -138,7 +138,7 @@ def task_runner(runner: str, address: str | None = None, workers: int | None = N
 
         return ThreadPoolTaskRunner(max_workers=workers or os.cpu_count() or 1)
     if runner == "dask":
-        from prefect_dask import DaskTaskRunner
+        from flows.dask_runner import ProjectDaskTaskRunner as DaskTaskRunner
 
         if address:
             return DaskTaskRunner(address=address)

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from flows.generate import generate
@@ -9,7 +14,7 @@ from flows.models import GenerateParams
 from flows.runtime import task_runner
 from storage import list_versions, read_episodes
 from storage.write import content_hash, stored_hashes
-from tests.flows.support import SOURCE_IDS, toy_sources, toy_spec
+from tests.flows.support import QUIET, SOURCE_IDS, toy_sources, toy_spec
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +31,25 @@ def test_the_fan_out_runs_unchanged_on_a_dask_cluster(toy, prefect_api):
     dask = flow(GenerateParams(specs=[spec], out=str(root / "dask"), results=root / "r-dask"))
     assert dask.cached_branches == 0 and dask.episodes == threads.episodes
     assert stored_hashes(str(root / "dask")) == stored_hashes(str(root / "threads"))
+
+
+def test_the_installed_command_runs_the_fan_out_on_dask_from_any_folder(toy, prefect_api, tmp_path):
+    """The console script, outside the checkout and without PYTHONPATH: the workers import our
+    ``storage`` package, not the spill folder of that name in their own directory."""
+    _, spec = toy
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | QUIET
+    cmd = [str(Path(sys.executable).parent / "umigen"), "generate", str(spec), "--out", str(tmp_path / "ds")]
+    cmd += ["--runner", "dask", "--workers", "1", "--results", str(tmp_path / "r")]
+    r = subprocess.run(
+        cmd,
+        cwd=tmp_path,
+        env=env | {"PREFECT_API_URL": prefect_api},
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert f"{len(SOURCE_IDS) * 3 * 9} episodes" in r.stdout
 
 
 @pytest.fixture
