@@ -7,6 +7,8 @@ anything is written.
 
 from __future__ import annotations
 
+import atexit
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -480,7 +482,22 @@ def data_restore(
 
 
 def main() -> None:
-    app()
+    """Run the command; then, after every exit hook (Prefect's flushes and the temporary server's stop
+    included), end the process without tearing the interpreter down: freeing the generated arrays and
+    Lance's and Prefect's runtimes took 0.5–0.9 s of every command here, with nothing left to write."""
+    status = {"code": 1}
+    atexit.register(_exit_now, status)  # registered first, so it runs after every other exit hook
+    try:
+        app()
+    except SystemExit as done:
+        status["code"] = done.code if isinstance(done.code, int) else (0 if done.code is None else 1)
+        raise
+
+
+def _exit_now(status: dict[str, int]) -> None:
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status["code"])
 
 
 if __name__ == "__main__":
