@@ -53,11 +53,18 @@ def train_timed(config: TrainConfig) -> tuple[Path, float]:
     """Train (resuming) and return the final checkpoint and the summed wall time of all legs."""
     timing = config.out_dir / TIMING_FILE
     legs = json.loads(timing.read_text()) if timing.exists() else []
+    finished = (config.out_dir / "checkpoints" / f"{config.steps:06d}").is_dir()
     start = time.perf_counter()
     checkpoint = train(config)
-    legs.append(time.perf_counter() - start)
-    timing.write_text(json.dumps(legs))
+    if not finished:
+        legs.append(time.perf_counter() - start)
+        timing.write_text(json.dumps(legs))
     return checkpoint, sum(legs)
+
+
+def _shown(path: str) -> str:
+    """``path`` relative to the checkout when inside it (the report is committed)."""
+    return path.removeprefix(f"{ROOT}/")
 
 
 def markdown(report: dict) -> str:
@@ -108,7 +115,7 @@ def main() -> None:
     args = parser.parse_args()
     reexec_with_malloc_tuning()
 
-    dataset = collect(args.work_dir / "lift_panda", args.demos)
+    dataset = collect(args.work_dir.resolve() / "lift_panda", args.demos)
     policy = make_config("dp3", "cpu", camera="wrist", frame="base")
     config = TrainConfig(
         dataset=dataset,
@@ -129,7 +136,7 @@ def main() -> None:
     met = all(result.cell(TASK, r).successes * 30 >= GOAL[r] * result.trials for r in robots)
     report = {
         "machine": args.machine,
-        "dataset": dataset,
+        "dataset": _shown(dataset),
         "demos": args.demos,
         "checkpoint": str(checkpoint.relative_to(args.work_dir)),
         "training": {
