@@ -16,7 +16,7 @@ from flows.events import emit_session_collected
 from flows.models import CollectParams, CollectResult
 from tasks.caching import bind, code_version, episode_hash, fingerprint
 from tasks.ingest import INGEST_CODE, IngestOptions, ingest_session
-from tasks.materialise import materialise_episodes
+from tasks.materialise import commit_episodes
 
 
 @flow(name="collect", persist_result=False)
@@ -31,7 +31,8 @@ def collect(params: CollectParams) -> CollectResult:
     ids = [e.meta.episode_id for e in episodes]
     name = ids[0] if len(ids) == 1 else "collected"
     tag = params.tag or f"{name}-{fingerprint([episode_hash(e) for e in episodes])[:8]}"
-    written = bind(materialise_episodes, params.results)(
+    written = commit_episodes(
+        params.results,
         params.out,
         episodes,
         tag=tag,

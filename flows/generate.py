@@ -22,7 +22,7 @@ from flows.models import GenerateParams, GenerateResult
 from storage import list_tags, open_frames
 from tasks.caching import bind, code_version, fingerprint
 from tasks.generate import GENERATION_CODE, JobPlan, annotate, generate_branch, source_fingerprint
-from tasks.materialise import materialise_episodes
+from tasks.materialise import commit_episodes
 from tasks.progress import report
 
 
@@ -64,14 +64,22 @@ def generate(params: GenerateParams) -> GenerateResult:
     branches = [b for plan in plans for b in plan.branches(params.min_episodes_per_task)]
     progress = artifacts.FanoutProgress("generate-fanout", len(branches), f"{len(branches)} branches")
     futures = {generate_t.submit(b): b for b in branches}
-    for _ in as_completed(list(futures)):
+    fetched = {}
+    for f in as_completed(list(futures)):
+        fetched[f] = f.result()  # on Dask, fetched while the other branches still run
         progress.advance()
         report("generate", progress.done, len(branches))
-    done = [(b, f.result(), f.state.name) for f, b in futures.items()]
+    done = [(b, fetched[f], f.state.name) for f, b in futures.items()]
     episodes = [e for _, eps, _ in done for e in eps]
     tag = params.tag or default_tag(plans, params.out)
-    commit = bind(materialise_episodes, params.results)(
-        params.out, episodes, tag=tag, lineage=lineage(plans), flow_run_id=str(flow_run.id), return_state=True
+    commit = commit_episodes(
+        params.results,
+        params.out,
+        episodes,
+        tag=tag,
+        lineage=lineage(plans),
+        flow_run_id=str(flow_run.id),
+        return_state=True,
     )
     written = commit.result()
     artifacts.table(

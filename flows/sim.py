@@ -8,7 +8,7 @@ from prefect.runtime import flow_run
 from flows import artifacts
 from flows.models import CollectResult, SimCollectParams
 from tasks.caching import bind, code_version
-from tasks.materialise import materialise_episodes
+from tasks.materialise import commit_episodes
 from tasks.sim import collect_expert
 
 
@@ -18,7 +18,8 @@ def sim_collect(params: SimCollectParams) -> CollectResult:
         params.task, params.robot, params.n, params.seed, params.points, params.camera_size
     )
     tag = params.tag or f"sim-{params.task}-{params.robot}-n{params.n}-s{params.seed}"
-    written = bind(materialise_episodes, params.results)(
+    written = commit_episodes(
+        params.results,
         params.out,
         episodes,
         tag=tag,

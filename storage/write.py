@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import lance
 import numpy as np
@@ -132,6 +132,7 @@ def materialise(
     tag: str | None = None,
     lineage: dict[str, str] | None = None,
     flow_run_id: str | None = None,
+    hashes: Mapping[str, str] | None = None,
 ) -> MaterialiseResult:
     """Write ``episodes`` to the dataset at ``uri`` in one commit per table, tag it, record lineage.
 
@@ -141,6 +142,7 @@ def materialise(
         tag: a readable name for the resulting version (applied to both tables).
         lineage: string key/values stored with the commit (spec hash, source hashes, code version…).
         flow_run_id: the Prefect flow run that produced them, kept per episode and per commit.
+        hashes: ``content_hash`` of each episode by id, when the caller computed them already.
     """
     ids = [e.meta.episode_id for e in episodes]
     if len(set(ids)) != len(ids):
@@ -150,7 +152,8 @@ def materialise(
     if tag:
         _check_tag_free(frames_uri, tag)
     known = stored_hashes(uri)
-    hashes = {e.meta.episode_id: content_hash(e) for e in episodes}
+    given = hashes or {}
+    hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}
     todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
     props = {f"{LINEAGE_PREFIX}{k}": str(v) for k, v in (lineage or {}).items()}
     props[f"{LINEAGE_PREFIX}flow_run_id"] = flow_run_id or ""

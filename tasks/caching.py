@@ -128,6 +128,12 @@ def episode_hash(episode: Episode) -> str:
 
 @contextlib.contextmanager
 def remembering_hashes() -> Iterator[None]:
+    """Within the block, ``episode_hash`` hashes each episode object once (an enclosing block's memo is
+    kept: a flow opens one around a task call, so the task's key and its body share the hashes). The
+    episodes must not change inside the block."""
+    if _episode_hashes.get() is not None:
+        yield
+        return
     token = _episode_hashes.set({})
     try:
         yield

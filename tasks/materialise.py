@@ -8,6 +8,7 @@ deleted or restored to an older version, the write runs again.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from prefect import task
@@ -15,7 +16,7 @@ from prefect import task
 from schemas.episode import Episode
 from storage import MaterialiseResult, materialise
 from storage.write import stored_hashes
-from tasks.caching import cached, episode_hash
+from tasks.caching import bind, cached, episode_hash, remembering_hashes
 
 
 def dataset_holds(inputs: dict[str, Any]) -> bool:
@@ -37,4 +38,12 @@ def materialise_episodes(
     flow_run_id: str | None = None,
 ) -> MaterialiseResult:
     """Write ``episodes`` to the dataset at ``uri`` in one commit per table (``storage.materialise``)."""
-    return materialise(uri, episodes, tag=tag, lineage=lineage, flow_run_id=flow_run_id)
+    hashes = {e.meta.episode_id: episode_hash(e) for e in episodes}
+    return materialise(uri, episodes, tag=tag, lineage=lineage, flow_run_id=flow_run_id, hashes=hashes)
+
+
+def commit_episodes(results: Path | None, uri: str, episodes: list[Episode], **options: Any) -> Any:
+    """Call ``materialise_episodes`` (results bound to ``results``) so that its cache key and its body
+    hash each episode once between them (``remembering_hashes``); ``options`` as for the task call."""
+    with remembering_hashes():
+        return bind(materialise_episodes, results)(uri, episodes, **options)

@@ -14,7 +14,7 @@ from storage import restore_version
 from storage.write import content_hash
 from tasks.example import example_spec
 from tasks.ingest import IngestOptions, ingest_session
-from tasks.materialise import dataset_holds, materialise_episodes
+from tasks.materialise import commit_episodes, dataset_holds, materialise_episodes
 from tasks.optional import UnavailableError
 from tasks.policy import evaluate_policy, train_config
 from tasks.sim import collect_expert
@@ -59,6 +59,28 @@ def test_materialise_writes_once_and_knows_when_the_dataset_lost_it(session, tmp
     restore_version(uri, first.frames_version)
     assert dataset_holds({"uri": uri, "episodes": [ep]})
     assert not dataset_holds({"uri": uri, "episodes": [moved]})
+
+
+def test_a_commit_hashes_each_episode_once_for_its_key_and_its_write(
+    session, tmp_path, monkeypatch, prefect_api
+):
+    import storage.write
+    import tasks.caching
+
+    episodes = [ingest_session.fn(session, None, OPTIONS)]
+    episodes.append(
+        dataclasses.replace(episodes[0], meta=episodes[0].meta.model_copy(update={"episode_id": "b"}))
+    )
+    calls = []
+
+    def counted(episode):
+        calls.append(episode.meta.episode_id)
+        return content_hash(episode)
+
+    monkeypatch.setattr(tasks.caching, "content_hash", counted)
+    monkeypatch.setattr(storage.write, "content_hash", counted)
+    written = commit_episodes(tmp_path / "results", str(tmp_path / "ds"), episodes, tag="once")
+    assert written.episodes_written == 2 and sorted(calls) == sorted(e.meta.episode_id for e in episodes)
 
 
 def test_the_example_spec_fits_its_session_and_follows_the_kiwi_protocol(session, tmp_path):
