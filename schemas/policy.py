@@ -258,7 +258,9 @@ class TrainConfig(_Strict):
     )
     loader: Literal["memory", "lance"] = "memory"
     device: str = Field(default="cpu", pattern=r"^(cpu|cuda(:\d+)?)$", description="where to train")
-    progress: bool = True
+    progress: bool = Field(
+        default=True, exclude=True, description="show a progress bar (not saved: it changes no result)"
+    )
 
 
 class EvalCell(_Strict):
