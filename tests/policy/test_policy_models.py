@@ -111,6 +111,25 @@ def test_sampling_is_seeded_and_clipped_to_the_action_limits() -> None:
     assert torch.all(a >= lo - 1e-5) and torch.all(a <= hi + 1e-5)  # clip_sample keeps [-1, 1]
 
 
+@pytest.mark.parametrize("batch", [1, 3])
+def test_traced_inference_gives_the_eager_actions_and_follows_weight_updates(batch: int) -> None:
+    policy = make_policy(tiny_dp3()).eval()
+    obs = _obs(batch, 2, 32)
+
+    def chunk(traced: bool) -> torch.Tensor:
+        policy.traced_inference = traced
+        return policy.predict_action_chunk(obs, torch.Generator().manual_seed(3))
+
+    torch.testing.assert_close(chunk(True), chunk(False), rtol=1e-5, atol=1e-6)
+    with torch.no_grad():
+        for w in policy.unet.parameters():
+            w.mul_(0.9)
+    torch.testing.assert_close(chunk(True), chunk(False), rtol=1e-5, atol=1e-6)
+    policy.to(torch.float64)  # new weight tensors: the traces are dropped, not reused
+    obs = {k: v.double() for k, v in obs.items()}
+    torch.testing.assert_close(chunk(True), chunk(False), rtol=1e-9, atol=1e-12)
+
+
 def test_scheduler_is_ddim_with_the_published_steps() -> None:
     dp3 = make_policy(tiny_dp3())
     assert type(dp3.scheduler).__name__ == "DDIMScheduler"
