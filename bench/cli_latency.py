@@ -29,10 +29,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from tasks.specs import write_spec
 
 DEMOGEN_S = 4.0  # DemoGen generating + writing flower's 48 demos on this machine (bench/generate.py)
 DIRECT = """
@@ -54,9 +54,7 @@ generate(GenerateParams(specs=[Path(sys.argv[1])], out=sys.argv[2], results=Path
 def flower_spec(path: Path) -> Path:
     from tests.generation.demogen_reference import demogen_spec
 
-    spec = demogen_spec("flower", "linear")
-    path.write_text(yaml.safe_dump(spec.model_dump(mode="json", exclude_defaults=True), sort_keys=False))
-    return path
+    return write_spec(demogen_spec("flower", "linear"), path)
 
 
 def timed(cmd: list[str], env: dict[str, str]) -> float:

@@ -30,11 +30,12 @@ sys.path.insert(0, str(ROOT))
 
 from schemas.policy import OptimizerConfig, TrainConfig
 from storage import list_tags
+from tasks.policy import final_checkpoint
 from umigen.policy import evaluate, make_config, reexec_with_malloc_tuning, train
 
 TASK = "Lift"
 PAPER = {"Panda": 28, "UR5e": 21, "Kinova3": 28, "IIWA": 30}  # W-DP3 successes of 30 (paper Table 2)
-GOAL = {"Panda": 28, **{arm: n for arm, n in PAPER.items() if arm != "Panda"}}
+GOAL = PAPER  # the issue's goal: Panda >= 28/30 and every other arm >= the paper's count
 RESULTS = ROOT / "docs" / "results"
 TIMING_FILE = "training_wall_s.json"
 
@@ -53,7 +54,7 @@ def train_timed(config: TrainConfig) -> tuple[Path, float]:
     """Train (resuming) and return the final checkpoint and the summed wall time of all legs."""
     timing = config.out_dir / TIMING_FILE
     legs = json.loads(timing.read_text()) if timing.exists() else []
-    finished = (config.out_dir / "checkpoints" / f"{config.steps:06d}").is_dir()
+    finished = final_checkpoint(config).is_dir()
     start = time.perf_counter()
     checkpoint = train(config)
     if not finished:

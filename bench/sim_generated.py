@@ -23,8 +23,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from sim import replay_report
 
+from tasks.sim import generate_from
 from umigen.sim import collect_expert_episodes
-from umigen.sim.generation_specs import PLACED, generate_from, random_placements
+from umigen.sim.generation_specs import PLACED, random_placements
 
 
 def main() -> None:
@@ -40,8 +41,7 @@ def main() -> None:
         for task in args.tasks:
             src = collect_expert_episodes(task, args.robot, args.sources, seed=0, points=512)
             placements = random_placements(task, args.placements)
-            for vao in (False, True):
-                generated += generate_from(src, Path(d) / f"{task}-vao{int(vao)}", placements, vao)
+            generated += generate_from(src, Path(d) / task, placements)
             sources += src
             print(
                 f"{task} on {args.robot}: {len(src)} sources × {len(placements)} placements, VAO off and on"

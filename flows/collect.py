@@ -14,7 +14,7 @@ from prefect.runtime import flow_run
 from flows import artifacts
 from flows.events import emit_session_collected
 from flows.models import CollectParams, CollectResult
-from tasks.caching import bind, code_version, episode_hash, fingerprint
+from tasks.caching import bind, code_version, episode_hash, fingerprint, remembering_hashes
 from tasks.ingest import INGEST_CODE, IngestOptions, ingest_session
 from tasks.materialise import commit_episodes
 
@@ -30,19 +30,20 @@ def collect(params: CollectParams) -> CollectResult:
     episodes = [f.result() for f in futures]
     ids = [e.meta.episode_id for e in episodes]
     name = ids[0] if len(ids) == 1 else "collected"
-    tag = params.tag or f"{name}-{fingerprint([episode_hash(e) for e in episodes])[:8]}"
-    written = commit_episodes(
-        params.results,
-        params.out,
-        episodes,
-        tag=tag,
-        lineage={
-            "flow": "collect",
-            "sessions": json.dumps([s.name for s in sessions]),
-            "code_version": code_version(INGEST_CODE),
-        },
-        flow_run_id=str(flow_run.id),
-    )
+    with remembering_hashes():  # the tag's hashes serve the commit too
+        tag = params.tag or f"{name}-{fingerprint([episode_hash(e) for e in episodes])[:8]}"
+        written = commit_episodes(
+            params.results,
+            params.out,
+            episodes,
+            tag=tag,
+            lineage={
+                "flow": "collect",
+                "sessions": json.dumps([s.name for s in sessions]),
+                "code_version": code_version(INGEST_CODE),
+            },
+            flow_run_id=str(flow_run.id),
+        )
     if params.emit_events:
         for session, eid in zip(sessions, ids, strict=True):
             emit_session_collected(str(session), eid, params.out, written.frames_version)

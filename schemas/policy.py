@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 Camera = Literal["wrist", "front"]
 Frame = Literal["base", "cam"]
+Preset = Literal["published", "cpu"]  # every policy's presets: the paper's sizes, and CPU-trainable
 Vec3 = tuple[float, float, float]
 
 

@@ -117,24 +117,31 @@ def warm_up(spec_paths: list[Path]) -> None:
         import umigen.io.dp3_zarr  # noqa: F401  (zarr is slow to import)
 
 
-_jobs: dict[tuple[str, str], GenerationJob] = {}
+_jobs: dict[tuple[str, str], tuple[GenerationJob, list[str]]] = {}
+"""(spec path, spec hash) → the loaded job and its sources' content hashes, once per process."""
 _jobs_lock = threading.Lock()
 
 
-def _remember(job: GenerationJob) -> None:
+def _remember(job: GenerationJob) -> list[str]:
+    """Keep ``job`` for the branches run in this process; returns its sources' content hashes."""
+    hashes = [content_hash(s.episode) for s in job.sources]
     with _jobs_lock:
-        _jobs[(str(job.spec_path), job.spec_hash)] = job
+        _jobs[(str(job.spec_path), job.spec_hash)] = (job, hashes)
+    return hashes
 
 
 def job_of(branch: Branch) -> GenerationJob:
-    """The branch's job, loaded once per process, its source checked against the plan's hash."""
+    """The branch's job, loaded (and its sources hashed) once per process, its source checked
+    against the plan's hash."""
+    key = (branch.spec_path, spec_hash(branch.spec))
     with _jobs_lock:
-        key = (branch.spec_path, spec_hash(branch.spec))
-        job = _jobs.get(key)
-        if job is None:
-            job = _jobs[key] = load_job(branch.spec_path, branch.spec)
-    got = content_hash(job.sources[branch.source_index].episode)
-    if got != branch.source_hash:
+        known = _jobs.get(key)
+    if known is None:
+        _remember(load_job(branch.spec_path, branch.spec))
+        with _jobs_lock:
+            known = _jobs[key]
+    job, hashes = known
+    if hashes[branch.source_index] != branch.source_hash:
         raise RuntimeError(
             f"{branch.spec_path}: source: episode {branch.source_id} changed since it was annotated"
         )
@@ -145,13 +152,13 @@ def job_of(branch: Branch) -> GenerationJob:
 def annotate(spec_path: Path, sources: str) -> JobPlan:
     """Load and check the job of ``spec_path`` (``sources``: its ``source_fingerprint``, for the key)."""
     job = load_job(spec_path)
-    _remember(job)
+    hashes = _remember(job)
     return JobPlan(
         spec_path=str(spec_path),
         spec=job.spec,
         spec_hash=job.spec_hash,
         source_ids=[s.episode.meta.episode_id for s in job.sources],
-        source_hashes=[content_hash(s.episode) for s in job.sources],
+        source_hashes=hashes,
         annotations=job.annotations,
         perturbations=job.spec.perturbations.count,
     )

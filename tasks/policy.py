@@ -9,21 +9,19 @@ checkpoint exists; evaluation by the checkpoint folder's content and the trial s
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 from prefect import task
 from pydantic import ValidationError
 
 from schemas import InputError
-from schemas.policy import EvalReport, OptimizerConfig, TrainConfig
+from schemas.policy import Camera, EvalReport, Frame, OptimizerConfig, Preset, TrainConfig
 from storage.read import open_episodes
 from tasks.caching import cached, fingerprint
 from tasks.optional import require
 from umigen.policy.factory import POLICIES
 
-PRESETS = ("cpu", "published")
-CAMERAS = ("wrist", "front")
-FRAMES = ("base", "cam")
+PRESETS, CAMERAS, FRAMES = get_args(Preset), get_args(Camera), get_args(Frame)
 POLICY_CODE = ("umigen.policy",)
 SIM_CODE = ("umigen.sim",)
 

@@ -1,10 +1,15 @@
-"""Collect scripted-expert episodes in simulation (``umigen.sim``, imported when first run)."""
+"""Collect scripted-expert episodes in simulation (``umigen.sim``, imported when first run), and
+generate new ones from them (``generate_from``: stores the sources, as generation reads datasets)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import yaml
 from prefect import task
 
 from schemas.episode import Episode
+from storage import materialise
 from tasks.caching import cached
 from tasks.optional import require
 
@@ -20,3 +25,32 @@ def collect_expert(
     """``n`` episodes of the scripted expert for ``task_name`` on ``robot``, seeded."""
     collect = require("umigen.sim", "collect_expert_episodes", "sim")
     return collect(task_name, robot, n, seed=seed, points=points, camera_size=camera_size)
+
+
+def generate_from(
+    sources: list[Episode],
+    work: Path,
+    placements: list[dict[str, list[float]]],
+    vaos: tuple[bool, ...] = (False, True),
+) -> list[Episode]:
+    """Generated episodes of ``placements`` from each expert episode in ``sources``, once per VAO
+    setting in ``vaos`` (source-major, then ``vaos`` order).
+
+    The sources are stored once as a dataset under ``work`` and each spec written there as YAML (what a
+    user would keep); every generated episode carries its source's ``object_poses`` and ``joint_pos``
+    extras, so it replays on its own (``umigen.sim.replay``).
+    """
+    from umigen.generation import load_job
+    from umigen.sim.generation_specs import REPLAY_EXTRAS, generation_spec
+
+    dataset = work / "sources"
+    materialise(str(dataset), sources)
+    out = []
+    for src in sources:
+        for vao in vaos:
+            path = work / f"{src.meta.episode_id}-vao{int(vao)}.yaml"
+            path.write_text(yaml.safe_dump(generation_spec(src, str(dataset), placements, vao)))
+            for episode in load_job(path).generate(0):
+                episode.extras.update({k: src.extras[k] for k in REPLAY_EXTRAS if k in src.extras})
+                out.append(episode)
+    return out

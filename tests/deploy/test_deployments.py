@@ -9,7 +9,6 @@ import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import httpx
 import pytest
@@ -140,4 +139,4 @@ def test_both_deployments_register_on_a_process_work_pool(server, inputs):
     assert {d.work_pool_name for d in deployments} == {"umigen-test-pool"}
     assert {d.entrypoint for d in deployments} == {"flows/regenerate.py:regenerate"}
     assert all(d.parameters["params"]["out"] == inputs.out for d in deployments)
-    assert Path(deployments[0].path or ROOT).exists()
+    assert all(str(ROOT) in f"{d.path} {d.pull_steps}" for d in deployments)  # runs from this checkout

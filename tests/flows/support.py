@@ -16,9 +16,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from flows.runtime import QUIET_ENV
 from storage import materialise
+from tasks.specs import write_spec
 from tests.generation.synthetic import synthetic_episode, synthetic_spec
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,12 +28,7 @@ PLACEMENTS = [
     {"cube": [-0.04, 0.02, 0.0], "bin": [0.03, -0.02, 0.0]},
     {"cube": [0.02, 0.05, 0.0], "bin": [0.0, 0.0, 0.0]},
 ]
-QUIET = {
-    "PREFECT_LOGGING_HANDLERS_CONSOLE_LEVEL": "CRITICAL",
-    "PREFECT_LOGGING_HANDLERS_CONSOLE_FLOW_RUNS_LEVEL": "CRITICAL",
-    "PREFECT_LOGGING_HANDLERS_CONSOLE_TASK_RUNS_LEVEL": "CRITICAL",
-    "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
-}
+QUIET = QUIET_ENV
 
 
 def toy_sources(uri: str) -> list[str]:
@@ -54,8 +49,7 @@ def toy_spec(path: Path, source_uri: str, name: str = "toy", placements: list | 
         placements=placements or PLACEMENTS,
         perturbations={"count": 9, "spacing_m": 0.01},
     )
-    path.write_text(yaml.safe_dump(spec.model_dump(mode="json", exclude_defaults=True), sort_keys=False))
-    return path
+    return write_spec(spec, path)
 
 
 def child_env(api_url: str, **extra: str) -> dict[str, str]:

@@ -244,5 +244,5 @@ def test_sim_collect_train_and_eval_from_the_command_line(prefect_api, tmp_path)
     evaluate = ["eval", "--checkpoint", str(checkpoint), "--task", "Lift", "--robots", "Panda,UR5e"]
     r = umigen(*evaluate, "--trials", "1", "--workers", "1", env=env)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.splitlines()[:3] == ["| Task | Panda | UR5e |", "|---|---|---|", r.stdout.splitlines()[2]]
+    assert r.stdout.splitlines()[:2] == ["| Task | Panda | UR5e |", "|---|---|---|"]
     assert r.stdout.splitlines()[2].startswith("| Lift | ") and r.stdout.count("/1") == 2

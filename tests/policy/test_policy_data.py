@@ -65,7 +65,8 @@ def test_batches_follow_episode_order_and_shape_meta(toy_uri: str, tmp_path: Pat
     np.testing.assert_allclose(data.state[ep][1:, :3], data.action[ep][:-1, :3], atol=1e-6)
     # obs clouds come from the real points only (the last PAD rows of each frame are zeros)
     assert not np.any(np.all(batch["obs"]["point_cloud"].numpy() == 0, axis=-1))
-    assert PAD > 0
+    counts = data.ds.to_table(columns=["point_count"])["point_count"].to_numpy()
+    assert np.all(counts <= data.source_points - PAD)
 
 
 def test_memory_and_lance_loaders_give_the_same_batches(toy_uri: str, tmp_path: Path) -> None:

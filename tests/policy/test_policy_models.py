@@ -45,8 +45,11 @@ def test_dp3_encoder_is_the_published_mlp() -> None:
 
 
 @pytest.mark.parametrize(("k", "stride", "pad"), [(5, 1, 2), (3, 2, 1), (1, 1, 0)])
-@pytest.mark.parametrize("batch", [1, 64])  # matrix-product path, stock path
-def test_small_input_convolutions_match_torch(k: int, stride: int, pad: int, batch: int) -> None:
+@pytest.mark.parametrize("batch", [1, 64])  # one chunk; a batch forced onto the same path
+def test_small_input_convolutions_match_torch(
+    k: int, stride: int, pad: int, batch: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(conv, "SMALL_ROWS", 10**9)  # the matrix-product path at every batch size
     fast, ref = conv.Conv1d(12, 16, k, stride, pad), torch.nn.Conv1d(12, 16, k, stride, pad)
     ref.load_state_dict(fast.state_dict())
     x = torch.randn(batch, 12, 8, requires_grad=True)

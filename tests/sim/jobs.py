@@ -142,9 +142,9 @@ def generate_and_replay(task: str, robot: str, placement: dict[str, list[float]]
     import tempfile
     from pathlib import Path
 
-    from umigen.sim.generation_specs import generate_from
+    from tasks.sim import generate_from
 
     (source,) = collect_expert_episodes(task, robot, 1, seed=0, points=512)
     with tempfile.TemporaryDirectory() as d:
-        generated = [generate_from([source], Path(d) / f"vao{v}", [placement], bool(v))[0] for v in (0, 1)]
+        generated = generate_from([source], Path(d), [placement], vaos=(False, True))
     return replay_all(generated, {source.meta.episode_id: source})

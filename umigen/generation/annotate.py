@@ -10,6 +10,7 @@ from pydantic import ValidationError
 from schemas.annotation import Annotation, Box, ObjectLabel, Stage
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec
+from umigen.generation.segments import attach_frames
 from umigen.generation.sources import SourceEpisode
 from umigen.segmentation.auto import gripper_events
 from umigen.segmentation.boxes import in_box
@@ -51,31 +52,30 @@ def annotation_from_spec(
     for i, obj in enumerate(spec.objects):
         try:
             corners = obj.boxes(n_sources)[index]
-            box = Box.from_corners(corners)
+            objects.append(ObjectLabel(name=obj.name, role=obj.role, box=Box.from_corners(corners)))
         except (ValueError, ValidationError) as err:
             raise InputError(spec_path, f"objects.{i}.bbox", str(err).splitlines()[-1]) from None
-        frames = _frames_seen_at_rest(stages, obj.name, spec.rest, T)
-        valid = np.arange(ep.num_points)[None, :] < ep.point_count[:frames, None]
-        if not (in_box(ep.point_cloud[:frames, :, :3], box) & valid).any():
+    try:
+        ann = Annotation(episode_id=ep.meta.episode_id, length=T, stages=stages, objects=objects)
+    except ValidationError as err:
+        raise InputError.from_validation(spec_path, err, prefix="stages") from None
+    _check_boxes_hold_points(ann, ep, spec.rest, spec_path)
+    return ann
+
+
+def _check_boxes_hold_points(ann: Annotation, ep, rest: str, spec_path: Path | str) -> None:
+    """Each box must hold a point of the frames its object is labelled from at rest: the first
+    (``rest: robot``, a fixed camera segments it there), or every frame before it moves with the
+    end-effector (``rest: static``: a wrist camera may come upon the object only during the approach)."""
+    attach = attach_frames(ann, rest)
+    valid = np.arange(ep.num_points)[None, :] < ep.point_count[:, None]
+    for i, obj in enumerate(ann.objects):
+        frames = max(1, attach.get(obj.name, ann.length)) if rest == "static" else 1
+        if not (in_box(ep.point_cloud[:frames, :, :3], obj.box) & valid[:frames]).any():
             where = "first frame" if frames == 1 else f"frames before the grasp (0-{frames - 1})"
             raise InputError(
                 spec_path, f"objects.{i}.bbox", f"holds no point of episode {ep.meta.episode_id}'s {where}"
             )
-        objects.append(ObjectLabel(name=obj.name, role=obj.role, box=box))
-    try:
-        return Annotation(episode_id=ep.meta.episode_id, length=T, stages=stages, objects=objects)
-    except ValidationError as err:
-        raise InputError.from_validation(spec_path, err, prefix="stages") from None
-
-
-def _frames_seen_at_rest(stages: list[Stage], name: str, rest: str, length: int) -> int:
-    """How many leading frames may show object ``name`` in its box: the first (``rest: robot``, a fixed
-    camera segments it there), or every frame before its grasp (``rest: static``, a wrist camera may
-    come upon the object only during the approach; labels hold the box until the grasp)."""
-    if rest != "static":
-        return 1
-    grasps = [st.grasp_frame for st in stages if st.object == name and st.grasp_frame is not None]
-    return max(1, grasps[0]) if grasps else length
 
 
 def _grasp_frame(ep, start: int, end: int, spec_path: Path | str, i: int) -> int:

@@ -98,9 +98,7 @@ def resolve_checkpoint(path: str | Path) -> Path:
     if path.is_file():
         what = "refusing to load a pickle" if path.suffix in PICKLE_SUFFIXES else "not a checkpoint directory"
         raise InputError(path, "checkpoint", what + ": pass the checkpoint directory (safetensors + JSON)")
-    last = path / CHECKPOINTS_DIR / LAST_FILE
-    if last.is_file():
-        path = path / CHECKPOINTS_DIR / last.read_text().strip()
+    path = last_checkpoint(path) or path
     if (path / PRETRAINED_DIR).is_dir():
         path = path / PRETRAINED_DIR
     if not path.is_dir():

@@ -97,7 +97,7 @@ def _label(name: str, role: str, pts: np.ndarray, height: np.ndarray) -> ObjectL
     return ObjectLabel(name=name, role=role, box=Box(min=tuple(lo), max=tuple(hi)))
 
 
-def _approach_start(dist: np.ndarray, event: int, threshold: float) -> int:
+def approach_start(dist: np.ndarray, event: int, threshold: float) -> int:
     """First frame of the run up to ``event`` during which ``dist`` stays within ``threshold``."""
     outside = np.flatnonzero(dist[: event + 1] > threshold)
     return int(outside[-1]) + 1 if outside.size else 0
@@ -111,7 +111,7 @@ def detect_stages(
     obj = objects[0]
     centre = (np.asarray(obj.box.min) + np.asarray(obj.box.max)) / 2
     dist = np.linalg.norm(ee_xyz - centre, axis=1)
-    s1 = _approach_start(dist, close, threshold_m)
+    s1 = approach_start(dist, close, threshold_m)
     left = np.flatnonzero(dist[close:] > threshold_m)
     e1 = close + int(left[0]) if left.size else T
     stages = []
@@ -122,7 +122,7 @@ def detect_stages(
         tgt = objects[1]
         tc = (np.asarray(tgt.box.min) + np.asarray(tgt.box.max)) / 2
         tdist = np.linalg.norm(ee_xyz[:, :2] - tc[:2], axis=1)
-        s2 = max(_approach_start(tdist, open_, threshold_m), e1 + 1)
+        s2 = max(approach_start(tdist, open_, threshold_m), e1 + 1)
         stages.append(Stage(kind="motion", start=e1, end=s2))
         stages.append(Stage(kind="skill", start=s2, end=T, object=tgt.name))
     elif e1 < T:

@@ -13,15 +13,14 @@ end-effector's distance to the objects, so generated demos can be replayed again
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from schemas.episode import Episode
-from umigen.segmentation.auto import gripper_events
+from umigen.segmentation.auto import approach_start, gripper_events
 from umigen.sim.experts.can import CARRY_Z
+from umigen.sim.spec import DEPTH_RANGE_M
 
 PLACED: dict[str, tuple[str, float]] = {"Lift": ("cube", 0.05), "PickPlaceCan": ("can", 0.03)}
 """Task → (the object a placement moves, the half-range of its x and y offsets in m)."""
@@ -60,7 +59,7 @@ def generation_spec(
             "enabled": vao,
             "intrinsics": episode.meta.intrinsics.model_dump(),
             "camera": {"mount": "wrist", "T_ee_cam": episode.meta.T_ee_cam.matrix},
-            "depth_range_m": [0.01, 2.0],
+            "depth_range_m": list(DEPTH_RANGE_M),  # the range replays are scored with
         },
     }
 
@@ -110,30 +109,5 @@ def _box(centre: np.ndarray, lo: tuple[float, ...], hi: tuple[float, ...]) -> li
 
 
 def _approach_start(episode: Episode, xyz: np.ndarray, before: int, radius: float) -> int:
-    """The first frame of the last stretch before frame ``before`` within ``radius`` of ``xyz``."""
-    dist = np.linalg.norm(episode.ee_pose[:before, :3] - xyz, axis=1)
-    return int(np.flatnonzero(dist > radius)[-1]) + 1
-
-
-def generate_from(
-    sources: list[Episode], work: Path, placements: list[dict[str, list[float]]], vao: bool
-) -> list[Episode]:
-    """Generated episodes of ``placements`` from each expert episode in ``sources``.
-
-    The sources are stored as a dataset under ``work`` and each spec written there as YAML (what a user
-    would keep); every generated episode carries its source's ``object_poses`` and ``joint_pos`` extras,
-    so it replays on its own (``umigen.sim.replay``).
-    """
-    from storage import materialise
-    from umigen.generation import load_job
-
-    dataset = work / "sources"
-    materialise(str(dataset), sources)
-    out = []
-    for src in sources:
-        path = work / f"{src.meta.episode_id}-vao{int(vao)}.yaml"
-        path.write_text(yaml.safe_dump(generation_spec(src, str(dataset), placements, vao)))
-        for episode in load_job(path).generate(0):
-            episode.extras.update({k: src.extras[k] for k in REPLAY_EXTRAS if k in src.extras})
-            out.append(episode)
-    return out
+    """The first frame of the end-effector's last stretch within ``radius`` of ``xyz`` up to ``before``."""
+    return approach_start(np.linalg.norm(episode.ee_pose[:, :3] - xyz, axis=1), before, radius)

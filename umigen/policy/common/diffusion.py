@@ -63,6 +63,7 @@ class Diffusion3DPolicy(nn.Module):
     def __init__(self, config: DP3Config | IDP3Config, point_encoder: nn.Module) -> None:
         super().__init__()
         self.config = config
+        self._traced: dict[tuple, Callable[..., torch.Tensor]] = {}  # see _denoiser; not weights
         meta = config.shape_meta
         dims = {ACTION: meta.action_dim, OBS_STATE: meta.state_dim}
         if config.normalize_points:
@@ -131,7 +132,7 @@ class Diffusion3DPolicy(nn.Module):
         if self.training or not self.traced_inference:
             return self.unet.denoise
         key = (tuple(sample.shape), sample.dtype, str(sample.device), tuple(f.shape for f in films))
-        traced = self.__dict__.setdefault("_traced", {})
+        traced = self._traced
         if key not in traced:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", torch.jit.TracerWarning)  # shape tests, fixed per key
@@ -144,7 +145,7 @@ class Diffusion3DPolicy(nn.Module):
         return traced[key]
 
     def _apply(self, fn, *args, **kwargs):  # type: ignore[no-untyped-def]
-        self.__dict__.pop("_traced", None)  # .to() / .float() replace the weights the traces hold
+        self._traced.clear()  # .to() / .float() replace the weights the traces hold
         return super()._apply(fn, *args, **kwargs)
 
     def predict_action(

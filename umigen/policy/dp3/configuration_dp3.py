@@ -16,11 +16,10 @@ steps is an inference-time choice: ``load_policy(path, num_inference_steps=10)``
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any
 
-from schemas.policy import DP3Config, PointCloudConfig, ShapeMeta
+from schemas.policy import Camera, DP3Config, Frame, PointCloudConfig, Preset, ShapeMeta
 
-Preset = Literal["published", "cpu"]
 DOWN_DIMS: dict[str, tuple[int, ...]] = {"published": (512, 1024, 2048), "cpu": (64, 128, 256)}
 INFERENCE_STEPS: dict[str, int] = {"published": 10, "cpu": 5}
 NUM_POINTS: dict[str, int] = {"published": 512, "cpu": 512}
@@ -32,8 +31,8 @@ def make_config(
     state_dim: int = 10,
     action_dim: int = 10,
     num_points: int | None = None,
-    camera: Literal["wrist", "front"] = "wrist",
-    frame: Literal["base", "cam"] = "base",
+    camera: Camera = "wrist",
+    frame: Frame = "base",
     color: bool = False,
     **overrides: Any,
 ) -> DP3Config:

@@ -14,11 +14,10 @@ the narrower cpu encoder: one cpu action chunk takes ~23 ms here (``bench/policy
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any
 
-from schemas.policy import IDP3Config, PointCloudConfig, ShapeMeta
+from schemas.policy import Camera, Frame, IDP3Config, PointCloudConfig, Preset, ShapeMeta
 
-Preset = Literal["published", "cpu"]
 DOWN_DIMS: dict[str, tuple[int, ...]] = {"published": (256, 512, 1024), "cpu": (64, 128, 256)}
 INFERENCE_STEPS: dict[str, int] = {"published": 10, "cpu": 5}
 NUM_POINTS: dict[str, int] = {"published": 4096, "cpu": 512}
@@ -31,8 +30,8 @@ def make_config(
     state_dim: int = 10,
     action_dim: int = 10,
     num_points: int | None = None,
-    camera: Literal["wrist", "front"] = "wrist",
-    frame: Literal["base", "cam"] = "cam",
+    camera: Camera = "wrist",
+    frame: Frame = "cam",
     color: bool = False,
     **overrides: Any,
 ) -> IDP3Config:
