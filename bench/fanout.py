@@ -9,7 +9,7 @@ thread pool / the same kind of local Dask cluster) with the same final materiali
 of the flow's wall time, per task, and against the goal of 10 % of the generation work. The API server
 is up before timing (its start-up is ``bench/cli_latency.py``'s subject).
 
-Run: ``.venv/bin/python bench/fanout.py [--work runs/bench] [--workers 2] [--repeats 1]``; the sessions
+Run: ``.venv/bin/python bench/fanout.py [--work runs/bench] [--workers 2] [--repeats 3]``; the sessions
 (about a minute to make at 640 × 480) and the ingested ``recorded`` dataset are kept in ``--work``.
 """
 
@@ -97,7 +97,7 @@ def main() -> None:
     ap.add_argument("--work", type=Path, default=Path("runs/bench"))
     ap.add_argument("--demos", type=int, default=3)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 2)
-    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--runners", default="thread,dask")
     args = ap.parse_args()
     specs = prepare(args.work.resolve(), args.demos)
@@ -122,6 +122,8 @@ def main() -> None:
             f"{100 * (f - p) / f:4.1f} % of the flow ({1000 * (f - p) / tasks:.0f} ms per task, {tasks} tasks); "
             f"{100 * (f - p) / p:4.1f} % of the work (goal < 10 %)"
         )
+        runs = ", ".join(f"{a:.1f} / {b:.1f}" for a, b in zip(t_plain, t_flow, strict=True))
+        print(f"        runs, plain / flow (s): {runs}")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from prefect.runtime import flow_run
 
 from flows import artifacts
 from flows.models import GenerateParams, GenerateResult
-from storage import list_tags, open_frames
+from storage.write import tag_conflict
 from tasks.caching import bind, code_version, fingerprint
 from tasks.generate import GENERATION_CODE, JobPlan, annotate, generate_branch, source_fingerprint
 from tasks.materialise import commit_episodes
@@ -34,12 +34,8 @@ def default_tag(plans: list[JobPlan], uri: str) -> str:
 
 
 def free_tag(uri: str, tag: str) -> str:
-    try:
-        tags, latest = list_tags(uri), open_frames(uri).version
-    except FileNotFoundError:
-        return tag
     candidates = (tag if n == 1 else f"{tag}.{n}" for n in itertools.count(1))
-    return next(t for t in candidates if tags.get(t, latest) == latest)
+    return next(t for t in candidates if tag_conflict(uri, t) is None)
 
 
 def lineage(plans: list[JobPlan]) -> dict[str, str]:

@@ -106,14 +106,15 @@ def stored_hashes(uri: str) -> dict[str, str]:
     return dict(zip(t["episode_id"].to_pylist(), t["content_hash"].to_pylist(), strict=True))
 
 
-def _check_tag_free(frames_uri: str, tag: str) -> None:
-    """Refuse, before anything is written, a tag that already names a version other than the latest."""
-    ds = _open(frames_uri)
-    if ds is None:
-        return
-    existing = ds.tags.list().get(tag)
-    if existing is not None and existing["version"] != ds.latest_version:
-        raise ValueError(f"tag {tag!r} already names version {existing['version']}; choose another tag")
+def tag_conflict(uri: str, tag: str) -> int | None:
+    """The version ``tag`` names in dataset ``uri`` when that is not its latest: the next commit may
+    not take the tag (a tag names one version). None when the tag is free, names the latest version
+    (a re-run's commit keeps it), or there is no dataset yet."""
+    ds = _open(table_uri(uri, FRAMES))
+    existing = ds.tags.list().get(tag) if ds is not None else None
+    if existing is None or existing["version"] == ds.latest_version:
+        return None
+    return int(existing["version"])
 
 
 def _tag(ds: lance.LanceDataset, tag: str, version: int) -> None:
@@ -149,8 +150,8 @@ def materialise(
         dup = next(i for i in ids if ids.count(i) > 1)
         raise ValueError(f"episode id {dup!r} appears twice in one materialisation")
     frames_uri, episodes_uri = table_uri(uri, FRAMES), table_uri(uri, EPISODES)
-    if tag:
-        _check_tag_free(frames_uri, tag)
+    if tag and (named := tag_conflict(uri, tag)) is not None:
+        raise ValueError(f"tag {tag!r} already names version {named}; choose another tag")
     known = stored_hashes(uri)
     given = hashes or {}
     hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}

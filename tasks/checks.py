@@ -46,13 +46,7 @@ def check_dataset_uri(uri: str, field: str = "--out") -> None:
 
 def check_tag_free(uri: str, tag: str | None) -> None:
     """A ``--tag`` must not already name a version other than the dataset's latest."""
-    if not tag:
-        return
-    from storage import list_tags, open_frames
+    from storage.write import tag_conflict
 
-    try:
-        tags, latest = list_tags(uri), open_frames(uri).version
-    except FileNotFoundError:
-        return
-    if tag in tags and tags[tag] != latest:
-        raise InputError(uri, "--tag", f"{tag!r} already names version {tags[tag]}; choose another tag")
+    if tag and (named := tag_conflict(uri, tag)) is not None:
+        raise InputError(uri, "--tag", f"{tag!r} already names version {named}; choose another tag")

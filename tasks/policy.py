@@ -16,7 +16,8 @@ from pydantic import ValidationError
 
 from schemas import InputError
 from schemas.policy import Camera, EvalReport, Frame, OptimizerConfig, Preset, TrainConfig
-from storage.read import open_episodes
+from storage.location import storage_options
+from storage.read import DatasetRef, open_episodes
 from tasks.caching import cached, fingerprint
 from tasks.optional import require
 from umigen.policy.factory import POLICIES
@@ -75,9 +76,10 @@ def _trained(inputs: dict[str, Any]) -> bool:
 
 @task(name="train", **cached(code=POLICY_CODE, holds=_trained))
 def train_policy(config: TrainConfig, data: str) -> Path:
-    """Train per ``config`` (``data``: ``dataset_fingerprint(config.dataset)``, for the key);
-    returns the final checkpoint folder."""
-    return Path(require("umigen.policy", "train", "policy")(config))
+    """Train per ``config`` (``data``: ``dataset_fingerprint(config.dataset)``, for the key), reading
+    an object-store dataset with storage's options; returns the final checkpoint folder."""
+    train = require("umigen.policy", "train", "policy")
+    return Path(train(config, storage_options(DatasetRef.parse(config.dataset).uri)))
 
 
 @task(

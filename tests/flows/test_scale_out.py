@@ -13,8 +13,12 @@ from flows.generate import generate
 from flows.models import GenerateParams
 from flows.runtime import task_runner
 from storage import list_versions, read_episodes
+from storage.location import storage_options
 from storage.write import content_hash, stored_hashes
+from tasks.policy import final_checkpoint, train_policy
 from tests.flows.support import QUIET, SOURCE_IDS, toy_sources, toy_spec
+from tests.policy.support import tiny_train
+from tests.policy.toy import write_toy_dataset
 
 
 @pytest.fixture(scope="module")
@@ -86,3 +90,12 @@ def test_datasets_live_on_s3_compatible_storage(s3, tmp_path, prefect_api):
     assert [v.version for v in list_versions(out)] == [1]
     back = read_episodes(out, ["toy-toy-1-p002-q8"])[0]
     assert content_hash(back) == stored_hashes(out)["toy-toy-1-p002-q8"]
+
+
+def test_a_policy_trains_from_a_dataset_on_s3(s3, tmp_path):
+    """Training reads its dataset version (a tag here) with the object-store options storage uses:
+    credentials and endpoint from AWS_*."""
+    uri = write_toy_dataset(f"{s3}/toy", storage_options=storage_options(s3))
+    config = tiny_train(f"{uri}@v1", tmp_path / "run", steps=2, checkpoint_every=2, log_every=1)
+    checkpoint = train_policy.fn(config, "toy")
+    assert checkpoint == final_checkpoint(config) and checkpoint.is_dir()

@@ -11,6 +11,7 @@ the same points in the base frame; the last ``PAD`` rows of every cloud are zero
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -133,18 +134,27 @@ def _table(rows: list[dict], points: int) -> pa.Table:
 
 
 def write_toy_dataset(
-    root: Path, episodes: int = 6, length: int = 24, points: int = 96, seed: int = 0, tag: str = "v1"
+    root: Path | str,
+    episodes: int = 6,
+    length: int = 24,
+    points: int = 96,
+    seed: int = 0,
+    tag: str = "v1",
+    storage_options: dict[str, str] | None = None,
 ) -> str:
-    """Write ``root/frames.lance`` (rows shuffled) and ``root/episodes.lance``; version 1 is tagged
-    ``tag``; then one more episode is appended as version 2. Returns the dataset URI."""
+    """Write ``root/frames.lance`` (rows shuffled) and ``root/episodes.lance`` (a folder or an
+    object-store URI); version 1 is tagged ``tag``; then one more episode is appended as version 2.
+    Returns the dataset URI."""
+    uri = str(root).rstrip("/")
     rng = np.random.default_rng(seed)
     rows = [r for e in range(episodes) for r in episode_rows(f"ep{e:03d}", length + e % 3, points, seed + e)]
     order = rng.permutation(len(rows))
-    frames = lance.write_dataset(_table([rows[i] for i in order], points), root / "frames.lance")
+    write = functools.partial(lance.write_dataset, storage_options=storage_options)
+    frames = write(_table([rows[i] for i in order], points), f"{uri}/frames.lance")
     frames.tags.create(tag, 1)
     extra = episode_rows(f"ep{episodes:03d}", length, points, seed + episodes)
-    lance.write_dataset(_table(extra, points), root / "frames.lance", mode="append")
+    write(_table(extra, points), f"{uri}/frames.lance", mode="append")
     names = [f"ep{e:03d}" for e in range(episodes + 1)]
     meta = pa.table({"episode_id": names, "task": ["toy_reach"] * len(names)})
-    lance.write_dataset(meta, root / "episodes.lance")
-    return str(root)
+    write(meta, f"{uri}/episodes.lance")
+    return uri

@@ -17,6 +17,7 @@ from storage import (
     read_episodes,
     restore_version,
 )
+from storage.write import tag_conflict
 
 
 def make_episode(eid: str, T: int = 5, N: int = 16, seed: int = 0, **lineage) -> Episode:
@@ -110,6 +111,15 @@ def test_a_tag_cannot_be_moved_to_another_version_and_nothing_is_written(tmp_pat
     with pytest.raises(ValueError, match="already names version"):
         materialise(str(tmp_path), [make_episode("c", seed=2)], tag="t")
     assert list_episode_ids(str(tmp_path)) == ["a", "b"]
+
+
+def test_a_tag_conflicts_only_when_it_names_an_older_version(tmp_path):
+    uri = str(tmp_path)
+    assert tag_conflict(uri, "t") is None  # no dataset yet
+    materialise(uri, [make_episode("a")], tag="t")
+    assert tag_conflict(uri, "t") is None and tag_conflict(uri, "other") is None  # t names the latest
+    materialise(uri, [make_episode("b", seed=1)])
+    assert tag_conflict(uri, "t") == 1 and tag_conflict(uri, "other") is None
 
 
 def test_duplicate_ids_in_one_call_are_refused(tmp_path):

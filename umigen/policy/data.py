@@ -51,12 +51,13 @@ def parse_dataset(spec: str) -> tuple[str, int | str | None]:
     return uri, int(ref) if ref.isdigit() else ref
 
 
-def open_frames(spec: str) -> lance.LanceDataset:
-    """The ``frames.lance`` table of a dataset version, or InputError naming what is missing."""
+def open_frames(spec: str, storage_options: dict[str, str] | None = None) -> lance.LanceDataset:
+    """The ``frames.lance`` table of a dataset version, or InputError naming what is missing
+    (``storage_options``: Lance's object-store options for a remote URI: credentials, endpoint)."""
     uri, version = parse_dataset(spec)
     path = f"{uri.rstrip('/')}/{FRAMES_TABLE}"
     try:
-        return lance.dataset(path, version=version)
+        return lance.dataset(path, version=version, storage_options=storage_options)
     except (ValueError, OSError) as err:
         what = "not found" if version is None else f"version {version!r} not found"
         raise InputError(path, "version" if version is not None else "uri", f"{what} ({err})") from None
@@ -122,11 +123,14 @@ def read_index(ds: lance.LanceDataset, path: str, episodes: list[str] | None) ->
 
 
 class TrainingData:
-    """Windows of one dataset version for one policy config, and their batches as torch tensors."""
+    """Windows of one dataset version for one policy config, and their batches as torch tensors
+    (``storage_options``: as ``open_frames``; not part of the config, which checkpoints keep)."""
 
-    def __init__(self, config: TrainConfig, processor: CloudProcessor) -> None:
+    def __init__(
+        self, config: TrainConfig, processor: CloudProcessor, storage_options: dict[str, str] | None = None
+    ) -> None:
         policy = config.policy
-        self.ds = open_frames(config.dataset)
+        self.ds = open_frames(config.dataset, storage_options)
         self.path = f"{parse_dataset(config.dataset)[0]}/{FRAMES_TABLE}"
         self.column = _point_column(policy)
         if self.column not in self.ds.schema.names:

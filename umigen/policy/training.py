@@ -126,14 +126,15 @@ def _train_step(
     return loss.item()
 
 
-def train(config: TrainConfig) -> Path:
+def train(config: TrainConfig, storage_options: dict[str, str] | None = None) -> Path:
     """Train ``config.policy`` on ``config.dataset`` for ``config.steps`` steps; returns the final
-    checkpoint directory (``<out_dir>/checkpoints/<steps:06d>``)."""
+    checkpoint directory (``<out_dir>/checkpoints/<steps:06d>``). ``storage_options``: Lance's
+    object-store options for a remote dataset (credentials, endpoint), never saved."""
     if config.num_threads:
         torch.set_num_threads(config.num_threads)
     if not malloc_tuned():
         log.info("glibc malloc not tuned: see umigen.policy.runtime for up to 1.9x faster CPU steps")
-    data = TrainingData(config, make_processor(config.policy))
+    data = TrainingData(config, make_processor(config.policy), storage_options)
     config = _with_source_points(config, data.source_points)
     config.out_dir.mkdir(parents=True, exist_ok=True)
     checkpoint = _resume_from(config)
