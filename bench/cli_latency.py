@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -32,6 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from flows.runtime import prefect_server
 from tasks.specs import write_spec
 
 DEMOGEN_S = 4.0  # DemoGen generating + writing flower's 48 demos on this machine (bench/generate.py)
@@ -66,29 +65,6 @@ def timed(cmd: list[str], env: dict[str, str]) -> float:
     return wall
 
 
-def start_server(env: dict[str, str]) -> tuple[subprocess.Popen, str]:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1", "--port", str(port)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    url = f"http://127.0.0.1:{port}/api"
-    import httpx
-
-    for _ in range(600):
-        try:
-            if httpx.get(f"{url}/health", timeout=2).status_code == 200:
-                return proc, url
-        except httpx.HTTPError:
-            time.sleep(0.5)
-    raise RuntimeError("prefect server did not start")
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -118,9 +94,10 @@ def main() -> None:
             scenarios["prefect default"].append(
                 timed([sys.executable, "-c", PREFECT_DEFAULT, str(spec), out, res], quiet)
             )
-        proc, url = start_server(base)
+        server = prefect_server(base)
+        server.wait()
         try:
-            served = base | {"PREFECT_API_URL": url}
+            served = base | {"PREFECT_API_URL": server.url}
             out, res = fresh()
             timed([*umigen, "--out", out, "--results", res], served)  # warm the server
             scenarios["with server"], scenarios["cached"] = [], []
@@ -129,8 +106,7 @@ def main() -> None:
                 scenarios["with server"].append(timed([*umigen, "--out", out, "--results", res], served))
                 scenarios["cached"].append(timed([*umigen, "--out", out, "--results", res], served))
         finally:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait()
+            server.stop()
     print(
         f"umigen generate, DemoGen flower (48 demos); DemoGen itself: {DEMOGEN_S:.1f} s; median of {args.repeats}"
     )

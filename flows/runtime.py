@@ -56,37 +56,23 @@ def _die_with_parent() -> None:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
-class TemporaryServer:
-    """Prefect's API server in a child process, on 127.0.0.1 and a free port, for one command."""
+class ServerProcess:
+    """A Prefect API server in a child process (its own process group) on 127.0.0.1 and a free port.
 
-    def __init__(self) -> None:
-        self.port = _free_port()
-        self.url = f"http://127.0.0.1:{self.port}/api"
-        prefect_dir = Path(importlib.util.find_spec("prefect").origin).parent
-        env = {**os.environ, "PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1"}
-        env.pop("PREFECT_API_URL", None)
+    ``wait()`` blocks until it answers ``/health``; ``stop()`` (also at exit, and via SIGTERM when
+    this process dies) ends the whole group: ``prefect server start`` runs uvicorn in a child of its own.
+    """
+
+    def __init__(self, argv: list[str], port: int, env: dict[str, str]) -> None:
+        self.port = port
+        self.url = f"http://127.0.0.1:{port}/api"
         self.log = tempfile.TemporaryFile()  # noqa: SIM115  (open for the server's lifetime)
         self.process = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "uvicorn",
-                "--app-dir",
-                str(prefect_dir.parent),
-                "--factory",
-                "prefect.server.api.server:create_app",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                str(self.port),
-                "--log-level",
-                "error",
-                "--lifespan",
-                "on",
-            ],
+            argv,
             env=env,
             stdout=subprocess.DEVNULL,
             stderr=self.log,
+            start_new_session=True,
             preexec_fn=_die_with_parent,
         )
         atexit.register(self.stop)
@@ -101,23 +87,45 @@ class TemporaryServer:
                 if self.process.poll() is not None:
                     self.log.seek(0)
                     err = self.log.read().decode(errors="replace")
-                    raise RuntimeError(f"the temporary Prefect server exited: {err.strip()[-2000:]}")
+                    raise RuntimeError(f"the Prefect server exited: {err.strip()[-2000:]}")
                 with contextlib.suppress(httpx.HTTPError):
                     if client.get(f"{self.url}/health").status_code == 200:
                         return
                 time.sleep(0.05)
-        raise RuntimeError(f"the temporary Prefect server did not answer within {timeout_s:.0f} s")
+        raise RuntimeError(f"the Prefect server did not answer within {timeout_s:.0f} s")
 
     def stop(self) -> None:
         if self.process.poll() is None:
-            self.process.terminate()
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.process.pid, signal.SIGTERM)
             try:
-                self.process.wait(timeout=10)
+                self.process.wait(timeout=30)
             except subprocess.TimeoutExpired:
-                self.process.kill()
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait()
 
 
-def start_temporary_server() -> TemporaryServer | None:
+def temporary_server() -> ServerProcess:
+    """Prefect's own temporary ("ephemeral") API app under uvicorn, without the UI: what Prefect
+    starts by itself without ``PREFECT_API_URL``, started here so that its start-up can overlap."""
+    port = _free_port()
+    prefect_dir = Path(importlib.util.find_spec("prefect").origin).parent
+    env = {**os.environ, "PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1"}
+    env.pop("PREFECT_API_URL", None)
+    app = ["--app-dir", str(prefect_dir.parent), "--factory", "prefect.server.api.server:create_app"]
+    options = ["--host", "127.0.0.1", "--port", str(port), "--log-level", "error", "--lifespan", "on"]
+    return ServerProcess([sys.executable, "-m", "uvicorn", *app, *options], port, env)
+
+
+def prefect_server(env: dict[str, str]) -> ServerProcess:
+    """``prefect server start`` on 127.0.0.1 and a free port, as a user runs it (dashboard included),
+    with ``env`` (e.g. its own ``PREFECT_HOME``; any ``PREFECT_API_URL`` is dropped)."""
+    port = _free_port()
+    argv = [sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1", "--port", str(port)]
+    return ServerProcess(argv, port, {k: v for k, v in env.items() if k != "PREFECT_API_URL"})
+
+
+def start_temporary_server() -> ServerProcess | None:
     """Start a temporary server and point ``PREFECT_API_URL`` at it, unless an API URL is configured.
 
     Call before Prefect is imported (its settings read the environment then); call ``wait()`` on the
@@ -125,7 +133,7 @@ def start_temporary_server() -> TemporaryServer | None:
     """
     if os.environ.get("PREFECT_API_URL"):
         return None
-    server = TemporaryServer()
+    server = temporary_server()
     os.environ["PREFECT_API_URL"] = server.url
     return server
 

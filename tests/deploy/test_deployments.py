@@ -5,55 +5,30 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
 
-import httpx
 import pytest
 
 from deploy.deployments import DEFAULT_CRON, ON_COLLECTION, SCHEDULED
 from flows.models import RegenerateParams
+from flows.runtime import prefect_server
 from storage import read_episodes
 from tests.flows.support import QUIET, ROOT, toy_sources, toy_spec
 
 pytestmark = pytest.mark.timeout(400)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     """``prefect server start`` on 127.0.0.1, a free port and a fresh PREFECT_HOME."""
     home = tmp_path_factory.mktemp("prefect-home")
-    port = _free_port()
     env = {**os.environ, **QUIET, "PREFECT_HOME": str(home), "PREFECT_UI_ENABLED": "false"}
-    env.pop("PREFECT_API_URL", None)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1", "--port", str(port)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    url = f"http://127.0.0.1:{port}/api"
-    deadline = time.monotonic() + 240
-    while True:
-        assert proc.poll() is None and time.monotonic() < deadline, "prefect server did not start"
-        try:
-            if httpx.get(f"{url}/health", timeout=2).status_code == 200:
-                break
-        except httpx.HTTPError:
-            pass
-        time.sleep(0.5)
-    yield url
-    os.killpg(proc.pid, signal.SIGTERM)
-    proc.wait(timeout=30)
+    server = prefect_server(env)
+    server.wait(timeout_s=240)
+    yield server.url
+    server.stop()
 
 
 @pytest.fixture(scope="module")
