@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from umigen.geometry.transforms import invert, matrix_to_pose7, pose7_to_matrix, rot_z
+from umigen.generation.variants import object_motion
+from umigen.geometry.transforms import matrix_to_pose7, pose7_to_matrix
 from umigen.sim.spec import TaskSpec
 
 
@@ -62,14 +63,10 @@ def apply_placement(
             raise ValueError(f"{spec.name}: {name!r} moves with its parent; place the parent instead")
         if len(offset) not in (3, 4):
             raise ValueError(f"placement of {name!r} must be [dx, dy, dz] or [dx, dy, dz, yaw], got {offset}")
-        d = np.asarray(offset[:3], dtype=np.float64)
         yaw = float(offset[3]) if len(offset) == 4 else 0.0
-        before = out[name]
-        after = np.eye(4)
-        after[:3, :3] = rot_z(yaw)[:3, :3] @ before[:3, :3]
-        after[:3, 3] = before[:3, 3] + d
-        out[name] = after
-        motion = after @ invert(before)  # the rigid motion, also applied to the parts riding on it
+        # generation's object motion about the object's own vertical axis; parts riding on it follow
+        motion = object_motion((*map(float, offset[:3]), yaw), out[name][:3, 3])
+        out[name] = motion @ out[name]
         for part in spec.objects:
             if part.kind == "slide" and part.parent == name:
                 out[part.name] = motion @ out[part.name]
