@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import lance
 import numpy as np
@@ -24,7 +24,8 @@ from schemas.episode import Episode
 from storage.arrow_codec import EPISODES_SCHEMA, episode_row, frames_table
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
 
-FRAME_KEYS = ["episode_id", "frame"]
+EPISODE_KEY = "episode_id"
+FRAME_KEYS = [EPISODE_KEY, "frame"]
 LINEAGE_PREFIX = "umigen."
 
 
@@ -81,8 +82,31 @@ def _create(uri: str, table: pa.Table, props: dict[str, str]) -> lance.LanceData
         return None
 
 
+def _sql_strings(values: Iterable[str]) -> str:
+    return ", ".join("'" + v.replace("'", "''") + "'" for v in values)
+
+
+def _rewritten_shorter(ds: lance.LanceDataset, frames: pa.Table) -> list[str]:
+    """Episodes of ``frames`` of which ``ds`` holds frames past the new last one."""
+    new_ends = frames.group_by(EPISODE_KEY).aggregate([("frame", "max")])
+    ids = new_ends[EPISODE_KEY].to_pylist()
+    stored = ds.to_table(columns=FRAME_KEYS, filter=f"{EPISODE_KEY} IN ({_sql_strings(ids)})")
+    stored_ends = stored.group_by(EPISODE_KEY).aggregate([("frame", "max")])
+    new_end = dict(zip(ids, new_ends["frame_max"].to_pylist(), strict=True))
+    return [
+        eid
+        for eid, end in zip(
+            stored_ends[EPISODE_KEY].to_pylist(), stored_ends["frame_max"].to_pylist(), strict=True
+        )
+        if end > new_end[eid]
+    ]
+
+
 def _merge(uri: str, table: pa.Table, keys: list[str], props: dict[str, str]) -> lance.LanceDataset:
-    """Merge-insert ``table`` into the Lance dataset at ``uri`` (created if absent) as ONE commit."""
+    """Merge-insert ``table`` into the Lance dataset at ``uri`` (created if absent) as ONE commit.
+
+    Frames of an episode rewritten shorter than it was are deleted in the same commit, so an
+    episode's rows are always exactly its latest write."""
     opts = storage_options(uri)
     ds = _open(uri)
     if ds is None:
@@ -92,6 +116,8 @@ def _merge(uri: str, table: pa.Table, keys: list[str], props: dict[str, str]) ->
         ds = _open(uri)  # another writer created it first: merge into theirs
         assert ds is not None
     builder = ds.merge_insert(keys).when_matched_update_all().when_not_matched_insert_all()
+    if keys == FRAME_KEYS and (shorter := _rewritten_shorter(ds, table)):
+        builder = builder.when_not_matched_by_source_delete(f"{EPISODE_KEY} IN ({_sql_strings(shorter)})")
     txn, _ = builder.execute_uncommitted(table)
     txn = dataclasses.replace(txn, transaction_properties={**(txn.transaction_properties or {}), **props})
     return lance.LanceDataset.commit(uri, txn, read_version=txn.read_version, storage_options=opts)
@@ -167,7 +193,7 @@ def materialise(
         rows = [episode_row(e, flow_run_id, fds.version, hashes[e.meta.episode_id]) for e in todo]
         eds_props = props | {f"{LINEAGE_PREFIX}frames_version": str(fds.version)}
         eds = _merge(
-            episodes_uri, pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA), ["episode_id"], eds_props
+            episodes_uri, pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA), [EPISODE_KEY], eds_props
         )
     else:
         fds, eds = _open(frames_uri), _open(episodes_uri)

@@ -13,6 +13,7 @@ from storage import (
     list_tags,
     list_versions,
     materialise,
+    open_frames,
     read_episode,
     read_episodes,
     restore_version,
@@ -120,6 +121,19 @@ def test_a_tag_conflicts_only_when_it_names_an_older_version(tmp_path):
     assert tag_conflict(uri, "t") is None and tag_conflict(uri, "other") is None  # t names the latest
     materialise(uri, [make_episode("b", seed=1)])
     assert tag_conflict(uri, "t") == 1 and tag_conflict(uri, "other") is None
+
+
+def test_an_episode_rewritten_shorter_keeps_only_its_new_frames(tmp_path):
+    uri = str(tmp_path)
+    materialise(uri, [make_episode("a", T=5), make_episode("z", T=4, seed=3)])
+    shorter = make_episode("a", T=3, seed=1)
+    r = materialise(uri, [shorter])
+    assert r.frame_rows_written == 3 and len(list_versions(uri)) == 2  # still one commit
+    frames = open_frames(uri).to_table(columns=["episode_id", "frame"]).to_pylist()
+    assert sorted((f["episode_id"], f["frame"]) for f in frames) == [("a", 0), ("a", 1), ("a", 2)] + [
+        ("z", k) for k in range(4)
+    ]
+    np.testing.assert_array_equal(read_episode(uri, "a").point_cloud, shorter.point_cloud)
 
 
 def test_duplicate_ids_in_one_call_are_refused(tmp_path):
