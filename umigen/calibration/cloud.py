@@ -35,7 +35,8 @@ def frame_cloud(
     voxel_m: float,
 ) -> tuple[np.ndarray, int]:
     """``(cloud (points, 6) float32 xyz_cam + rgb, count)`` from depth (H, W) metres and rgb (H, W, 3)."""
-    valid = depth_m[(depth_m >= depth_range_m[0]) & (depth_m <= depth_range_m[1])]
+    in_range = (depth_m >= depth_range_m[0]) & (depth_m <= depth_range_m[1]) & (depth_m > 0)  # 0: no return
+    valid = depth_m[in_range]
     near = float(valid.min()) if valid.size else depth_range_m[0]
     s = pixel_stride(intrinsics, near, voxel_m)
     if s > 1:
