@@ -37,7 +37,7 @@ from flows.models import GenerateParams
 from flows.runtime import task_runner
 from storage import materialise
 from tasks.example import example_spec
-from tasks.generate import annotate, generate_branch, source_fingerprint
+from tasks.generate import annotate, generate_branch, inputs_fingerprint
 from tasks.specs import write_spec
 from umigen.calibration import calibrate_session
 from umigen.example import make_example_sessions
@@ -65,7 +65,7 @@ def prepare(work: Path, demos: int) -> list[Path]:
 def plain(specs: list[Path], out: Path, runner: str, workers: int) -> float:
     """The flow's work without Prefect: the same task bodies (``.fn``) on the same kind of executor."""
     t0 = time.perf_counter()
-    branches = [b for s in specs for b in annotate.fn(s, source_fingerprint(s)).branches(8)]
+    branches = [b for s in specs for b in annotate.fn(s, inputs_fingerprint(s)).branches(8)]
     if runner == "thread":
         with ThreadPoolExecutor(workers) as pool:
             results = list(pool.map(generate_branch.fn, branches))

@@ -21,16 +21,18 @@ from flows import artifacts
 from flows.models import GenerateParams, GenerateResult
 from storage.write import tag_conflict
 from tasks.caching import bind, code_version, fingerprint
-from tasks.generate import GENERATION_CODE, JobPlan, annotate, generate_branch, source_fingerprint
+from tasks.generate import GENERATION_CODE, JobPlan, annotate, generate_branch, inputs_fingerprint
 from tasks.materialise import commit_episodes
 from tasks.progress import report
 
 
 def default_tag(plans: list[JobPlan], uri: str) -> str:
-    """``<spec names>-<hash of specs and sources>``, or with ``.2``, ``.3``… when that already names an
-    older version (the dataset was restored or committed to since): a tag names one version."""
+    """``<spec names>-<hash of specs, sources and generation code>``, or with ``.2``, ``.3``… when that
+    already names an older version (the dataset was restored or committed to since): a tag names one
+    version. Equal inputs and code give equal episodes, so a re-run's commit keeps the tag."""
     names = "+".join(dict.fromkeys(p.spec.name for p in plans))
-    return free_tag(uri, f"{names}-{fingerprint([(p.spec_hash, p.source_hashes) for p in plans])[:8]}")
+    inputs = fingerprint([(p.spec_hash, p.source_hashes) for p in plans], code_version(GENERATION_CODE))
+    return free_tag(uri, f"{names}-{inputs[:8]}")
 
 
 def free_tag(uri: str, tag: str) -> str:
@@ -55,7 +57,7 @@ def generate(params: GenerateParams) -> GenerateResult:
     """Generate every spec's fan-out and materialise it into ``params.out`` as one commit."""
     annotate_t, generate_t = bind(annotate, params.results), bind(generate_branch, params.results)
     specs = [s.resolve() for s in params.specs]
-    plan_futures = [annotate_t.submit(s, source_fingerprint(s)) for s in specs]
+    plan_futures = [annotate_t.submit(s, inputs_fingerprint(s)) for s in specs]
     plans = [f.result() for f in plan_futures]
     branches = [b for plan in plans for b in plan.branches(params.min_episodes_per_task)]
     progress = artifacts.FanoutProgress("generate-fanout", len(branches), f"{len(branches)} branches")

@@ -21,6 +21,7 @@ import pyarrow as pa
 from lance.fragment import write_fragments
 
 from schemas.episode import Episode
+from schemas.errors import InputError
 from storage.arrow_codec import EPISODES_SCHEMA, episode_row, frames_table
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
 
@@ -132,13 +133,14 @@ def stored_hashes(uri: str) -> dict[str, str]:
     return dict(zip(t["episode_id"].to_pylist(), t["content_hash"].to_pylist(), strict=True))
 
 
-def tag_conflict(uri: str, tag: str) -> int | None:
-    """The version ``tag`` names in dataset ``uri`` when that is not its latest: the next commit may
-    not take the tag (a tag names one version). None when the tag is free, names the latest version
-    (a re-run's commit keeps it), or there is no dataset yet."""
+def tag_conflict(uri: str, tag: str, moves: bool = False) -> int | None:
+    """The version ``tag`` already names in dataset ``uri`` when the next commit may not take it (a
+    tag names one version): when that is not the latest version, or any version at all if the commit
+    ``moves`` the dataset to a new version. None when the next commit may take it: the tag is free,
+    or names the latest version and nothing new is written (a re-run), or there is no dataset yet."""
     ds = _open(table_uri(uri, FRAMES))
     existing = ds.tags.list().get(tag) if ds is not None else None
-    if existing is None or existing["version"] == ds.latest_version:
+    if existing is None or (existing["version"] == ds.latest_version and not moves):
         return None
     return int(existing["version"])
 
@@ -166,7 +168,8 @@ def materialise(
     Args:
         uri: dataset folder or object-store prefix.
         episodes: episodes to add or update (ids unique within the call).
-        tag: a readable name for the resulting version (applied to both tables).
+        tag: a readable name for the resulting version (applied to both tables); refused before
+            anything is written (``InputError``) when it already names another version.
         lineage: string key/values stored with the commit (spec hash, source hashes, code version…).
         flow_run_id: the Prefect flow run that produced them, kept per episode and per commit.
         hashes: ``content_hash`` of each episode by id, when the caller computed them already.
@@ -176,12 +179,12 @@ def materialise(
         dup = next(i for i in ids if ids.count(i) > 1)
         raise ValueError(f"episode id {dup!r} appears twice in one materialisation")
     frames_uri, episodes_uri = table_uri(uri, FRAMES), table_uri(uri, EPISODES)
-    if tag and (named := tag_conflict(uri, tag)) is not None:
-        raise ValueError(f"tag {tag!r} already names version {named}; choose another tag")
     known = stored_hashes(uri)
     given = hashes or {}
     hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}
     todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
+    if tag and (named := tag_conflict(uri, tag, moves=bool(todo))) is not None:
+        raise InputError(uri, "tag", f"{tag!r} already names version {named}; choose another tag")
     props = {f"{LINEAGE_PREFIX}{k}": str(v) for k, v in (lineage or {}).items()}
     props[f"{LINEAGE_PREFIX}flow_run_id"] = flow_run_id or ""
     props[f"{LINEAGE_PREFIX}episodes"] = json.dumps(sorted(hashes))

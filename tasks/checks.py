@@ -21,19 +21,19 @@ def check_session(session: Path, calibration: Path | None) -> None:
 
 
 def check_spec(spec_path: Path) -> None:
-    """The spec parses and its source exists."""
+    """The spec parses and its source exists (a relative path is taken from the spec's folder)."""
     from storage.read import open_episodes
     from umigen.generation.job import read_spec
+    from umigen.generation.sources import resolve_uri
 
     spec = read_spec(spec_path)
+    uri = resolve_uri(spec.source.uri, spec_path)
     if spec.source.format == "dp3-zarr":
-        uri = Path(spec.source.uri)
-        uri = uri if uri.is_absolute() else spec_path.parent / uri
-        if not uri.exists():
+        if not Path(uri).exists():
             raise InputError(spec_path, "source.uri", f"{uri}: zarr not found")
         return
     try:
-        open_episodes(spec.source.uri)
+        open_episodes(uri)
     except FileNotFoundError as err:
         raise InputError(spec_path, "source.uri", f"no dataset ({err})") from None
 

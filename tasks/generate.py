@@ -27,6 +27,7 @@ from storage.write import content_hash, stored_hashes
 from tasks.caching import cached, code_digest, fingerprint
 from umigen.generation import GenerationJob, load_job
 from umigen.generation.job import read_spec, spec_hash
+from umigen.generation.sources import resolve_uri
 
 GENERATION_CODE = ("umigen.generation", "umigen.geometry", "umigen.segmentation", "umigen.io.dp3_zarr")
 
@@ -42,6 +43,7 @@ class Branch(BaseModel):
     n_sources: int
     source_id: str
     source_hash: str
+    annotation: Annotation
     placement_ids: list[int]
     episodes: int
 
@@ -52,12 +54,13 @@ class Branch(BaseModel):
 
     def cache_fingerprint(self) -> str:
         """What this branch's episodes depend on: the spec less its path, its source list and the other
-        placements and sources' boxes; this source's content and boxes; its placements. So adding a
-        source episode to the spec, or editing another placement, leaves this branch's key alone."""
+        placements and sources' boxes; this source's content, boxes and annotation (from the spec, a
+        saved file or automatic); its placements. So adding a source episode to the spec, or editing
+        another placement, leaves this branch's key alone."""
         rest = self.spec.model_dump(mode="json", exclude={"placements", "source", "episodes", "objects"})
         boxes = [(o.name, o.role, o.boxes(self.n_sources)[self.source_index]) for o in self.spec.objects]
         mine = [(p, self.spec.placements[p]) for p in self.placement_ids]
-        return fingerprint(rest, boxes, mine, self.source_hash)
+        return fingerprint(rest, boxes, mine, self.source_hash, self.annotation)
 
 
 class JobPlan(BaseModel):
@@ -90,6 +93,7 @@ class JobPlan(BaseModel):
                 n_sources=len(self.source_ids),
                 source_id=sid,
                 source_hash=self.source_hashes[i],
+                annotation=self.annotations[i],
                 placement_ids=group,
                 episodes=len(group) * self.perturbations,
             )
@@ -98,16 +102,19 @@ class JobPlan(BaseModel):
         ]
 
 
-def source_fingerprint(spec_path: Path) -> str:
-    """A cheap content hash of what ``spec_path``'s source holds: the zarr's files, or the stored
-    content hashes of the Lance episodes it selects (``annotate`` loads and checks them for real)."""
+def inputs_fingerprint(spec_path: Path) -> str:
+    """A cheap content hash of what ``spec_path``'s job reads besides the spec: its source (the zarr's
+    files, or the stored content hashes of the Lance episodes it selects), resolved as generation
+    resolves it, and its saved annotation file. ``annotate`` loads and checks them for real."""
     spec = read_spec(spec_path)
+    uri = resolve_uri(spec.source.uri, spec_path)
+    annotations = spec.annotation.file if spec.annotation is not None else None
+    saved = Path(resolve_uri(annotations, spec_path)) if annotations else None
     if spec.source.format == "dp3-zarr":
-        uri = Path(spec.source.uri)
-        return fingerprint(uri if uri.is_absolute() else spec_path.parent / uri)
-    hashes = stored_hashes(spec.source.uri)
+        return fingerprint(Path(uri), saved)
+    hashes = stored_hashes(uri)
     wanted = spec.source.episodes if spec.source.episodes is not None else sorted(hashes)
-    return fingerprint([(eid, hashes.get(eid)) for eid in wanted])
+    return fingerprint([(eid, hashes.get(eid)) for eid in wanted], saved)
 
 
 def warm_up(spec_paths: list[Path]) -> None:
@@ -130,27 +137,33 @@ def _remember(job: GenerationJob) -> list[str]:
     return hashes
 
 
+def _fits(branch: Branch, job: GenerationJob, hashes: list[str]) -> bool:
+    i = branch.source_index
+    return hashes[i] == branch.source_hash and job.annotations[i] == branch.annotation
+
+
 def job_of(branch: Branch) -> GenerationJob:
-    """The branch's job, loaded (and its sources hashed) once per process, its source checked
-    against the plan's hash."""
+    """The branch's job, loaded (and its sources hashed) once per process, its source and annotation
+    checked against the plan's: a job kept from an older plan (its source or annotation file edited
+    since) is loaded again."""
     key = (branch.spec_path, spec_hash(branch.spec))
     with _jobs_lock:
         known = _jobs.get(key)
-    if known is None:
+    if known is None or not _fits(branch, *known):
         _remember(load_job(branch.spec_path, branch.spec))
         with _jobs_lock:
             known = _jobs[key]
-    job, hashes = known
-    if hashes[branch.source_index] != branch.source_hash:
+    if not _fits(branch, *known):
         raise RuntimeError(
-            f"{branch.spec_path}: source: episode {branch.source_id} changed since it was annotated"
+            f"{branch.spec_path}: source: episode {branch.source_id} or its annotation changed since it "
+            "was annotated"
         )
-    return job
+    return known[0]
 
 
 @task(name="annotate", task_run_name="annotate-{spec_path.stem}", **cached(code=GENERATION_CODE))
-def annotate(spec_path: Path, sources: str) -> JobPlan:
-    """Load and check the job of ``spec_path`` (``sources``: its ``source_fingerprint``, for the key)."""
+def annotate(spec_path: Path, inputs: str) -> JobPlan:
+    """Load and check the job of ``spec_path`` (``inputs``: its ``inputs_fingerprint``, for the key)."""
     job = load_job(spec_path)
     hashes = _remember(job)
     return JobPlan(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from schemas import Episode, EpisodeMeta, Lineage
+from schemas import Episode, EpisodeMeta, InputError, Lineage
 from storage import (
     DatasetRef,
     diff_versions,
@@ -107,11 +107,16 @@ def test_restoring_an_old_version_makes_it_latest(tmp_path):
 
 
 def test_a_tag_cannot_be_moved_to_another_version_and_nothing_is_written(tmp_path):
-    materialise(str(tmp_path), [make_episode("a")], tag="t")
-    materialise(str(tmp_path), [make_episode("b", seed=1)])
-    with pytest.raises(ValueError, match="already names version"):
-        materialise(str(tmp_path), [make_episode("c", seed=2)], tag="t")
-    assert list_episode_ids(str(tmp_path)) == ["a", "b"]
+    uri = str(tmp_path)
+    materialise(uri, [make_episode("a")], tag="t")
+    materialise(uri, [make_episode("b", seed=1)], tag="latest")
+    with pytest.raises(InputError, match="'t' already names version 1"):
+        materialise(uri, [make_episode("c", seed=2)], tag="t")
+    # naming the latest version does not let a commit that writes something move the tag either
+    with pytest.raises(InputError, match="'latest' already names version 2"):
+        materialise(uri, [make_episode("c", seed=2)], tag="latest")
+    assert list_episode_ids(uri) == ["a", "b"] and len(list_versions(uri)) == 2
+    assert materialise(uri, [make_episode("b", seed=1)], tag="latest").episodes_written == 0  # a re-run
 
 
 def test_a_tag_conflicts_only_when_it_names_an_older_version(tmp_path):

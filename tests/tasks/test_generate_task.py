@@ -7,11 +7,15 @@ import dataclasses
 import numpy as np
 import pytest
 
+from schemas.generation import AnnotationSource
 from storage import materialise
-from tasks.generate import annotate, generate_branch, job_of, source_fingerprint
+from tasks.checks import check_spec
+from tasks.generate import annotate, generate_branch, inputs_fingerprint, job_of
+from tasks.specs import write_spec
 from tests.flows.support import PLACEMENTS, SOURCE_IDS, toy_sources, toy_spec
 from tests.generation.synthetic import synthetic_episode
 from umigen.generation import load_job
+from umigen.generation.job import read_spec, write_annotations
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +26,7 @@ def spec(tmp_path_factory):
 
 
 def test_annotate_checks_the_job_and_plans_one_branch_per_source_and_placement(spec):
-    plan = annotate.fn(spec, source_fingerprint(spec))
+    plan = annotate.fn(spec, inputs_fingerprint(spec))
     assert plan.source_ids == SOURCE_IDS and plan.perturbations == 9
     assert plan.num_episodes == len(SOURCE_IDS) * len(PLACEMENTS) * 9
     assert [a.episode_id for a in plan.annotations] == SOURCE_IDS
@@ -36,7 +40,7 @@ def test_annotate_checks_the_job_and_plans_one_branch_per_source_and_placement(s
 
 
 def test_a_branch_key_ignores_the_other_placements_sources_and_the_spec_path(spec, tmp_path):
-    plan = annotate.fn(spec, source_fingerprint(spec))
+    plan = annotate.fn(spec, inputs_fingerprint(spec))
     b = plan.branches()[1]
     moved = b.spec.model_copy(
         update={"placements": [PLACEMENTS[0], PLACEMENTS[1], {"cube": [0.0, 0.0, 0.0]}]}
@@ -53,7 +57,7 @@ def test_a_branch_key_ignores_the_other_placements_sources_and_the_spec_path(spe
 
 
 def test_a_branch_generates_what_the_whole_job_generates_for_it(spec):
-    plan = annotate.fn(spec, source_fingerprint(spec))
+    plan = annotate.fn(spec, inputs_fingerprint(spec))
     branch = plan.branches()[4]  # source 1, placement 1
     alone = generate_branch.fn(branch)
     job = load_job(spec)
@@ -65,19 +69,56 @@ def test_a_branch_generates_what_the_whole_job_generates_for_it(spec):
 
 
 def test_a_worker_refuses_a_source_that_changed_since_annotation(spec):
-    plan = annotate.fn(spec, source_fingerprint(spec))
+    plan = annotate.fn(spec, inputs_fingerprint(spec))
     stale = plan.branches()[0].model_copy(update={"source_hash": "f" * 64})
     with pytest.raises(RuntimeError, match="changed since it was annotated"):
         job_of(stale)
 
 
-def test_the_source_fingerprint_follows_the_stored_episodes(tmp_path):
+def test_the_inputs_fingerprint_follows_the_stored_episodes(tmp_path):
     toy_sources(str(tmp_path / "src"))
     spec = toy_spec(tmp_path / "spec.yaml", str(tmp_path / "src"))
-    before = source_fingerprint(spec)
+    before = inputs_fingerprint(spec)
     ep = synthetic_episode(seed=7)
     materialise(
         str(tmp_path / "src"),
         [dataclasses.replace(ep, meta=ep.meta.model_copy(update={"episode_id": "toy-1"}))],
     )
-    assert source_fingerprint(spec) != before
+    assert inputs_fingerprint(spec) != before
+
+
+def test_a_relative_source_is_read_from_the_spec_folder_whatever_the_working_folder(
+    spec, tmp_path, monkeypatch
+):
+    relative = write_spec(
+        read_spec(spec).model_copy(
+            update={"source": read_spec(spec).source.model_copy(update={"uri": "src"})}
+        ),
+        spec.parent / "relative.yaml",
+    )
+    monkeypatch.chdir(tmp_path)
+    check_spec(relative)  # the command's early check finds it too
+    assert inputs_fingerprint(relative) == inputs_fingerprint(spec)
+
+
+def test_editing_a_saved_annotation_file_changes_the_keys_of_annotate_and_of_every_branch(spec, tmp_path):
+    inline = annotate.fn(spec, inputs_fingerprint(spec))
+    saved = write_annotations(tmp_path / "annotations.json", inline.annotations)
+    from_file = read_spec(spec).model_copy(
+        update={"objects": [], "stages": [], "annotation": AnnotationSource(file=saved.name)}
+    )
+    spec_path = write_spec(from_file, tmp_path / "from_file.yaml")
+    before = inputs_fingerprint(spec_path)
+    plan = annotate.fn(spec_path, before)
+    first = plan.annotations[0]
+    moved = first.stages[0].model_copy(update={"end": first.stages[0].end + 1})
+    later = first.stages[1].model_copy(update={"start": moved.end})
+    edited = first.model_copy(update={"stages": [moved, later, *first.stages[2:]]})
+    write_annotations(saved, [edited, *plan.annotations[1:]])
+    assert inputs_fingerprint(spec_path) != before
+    replanned = annotate.fn(spec_path, inputs_fingerprint(spec_path))
+    keys = [b.cache_fingerprint() for b in plan.branches()]
+    new_keys = [b.cache_fingerprint() for b in replanned.branches()]
+    n = len(PLACEMENTS)
+    assert all(a != b for a, b in zip(keys[:n], new_keys[:n], strict=True))  # source 0: its annotation
+    assert keys[n:] == new_keys[n:]  # source 1 keeps its annotation, so its branches keep their keys
