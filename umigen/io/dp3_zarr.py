@@ -78,16 +78,39 @@ def read_dp3_zarr(
     return out
 
 
+def _is_dp3_zarr(path: Path) -> bool:
+    return (path / ".zgroup").is_file() and (path / "data").is_dir() and (path / "meta").is_dir()
+
+
+def dense_clouds(episode: Episode) -> np.ndarray:
+    """``point_cloud`` (T, N, 6) with each frame's padding (points past ``point_count``) filled by
+    repeating its real points in order: DP3's layout has no per-frame count, so padding written as
+    is would read back as real points at the origin."""
+    cloud, counts = episode.point_cloud, episode.point_count
+    if np.all(counts == cloud.shape[1]):
+        return cloud
+    if np.any(counts == 0):
+        frame = int(np.flatnonzero(counts == 0)[0])
+        raise InputError(episode.meta.episode_id, "point_count", f"frame {frame} has no real point to export")
+    index = np.arange(cloud.shape[1])[None, :] % counts[:, None]
+    return np.take_along_axis(cloud, index[..., None], axis=1)
+
+
 def write_dp3_zarr(path: Path | str, episodes: Sequence[Episode]) -> Path:
-    """Write episodes in the DP3 layout (zarr format 2, ``data/state``), atomically (temp dir + rename)."""
+    """Write episodes in the DP3 layout (zarr format 2, ``data/state``), atomically (temp dir + rename).
+
+    An existing ``path`` is replaced only if it is a DP3 zarr itself; anything else there is refused.
+    """
     path = Path(path)
     if not episodes:
         raise ValueError("no episodes to export")
+    if path.exists() and not _is_dp3_zarr(path):
+        raise InputError(path, "<out>", "exists and is not a DP3 zarr: refusing to replace it")
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     try:
         root = zarr.open_group(str(tmp / "z"), mode="w", zarr_format=2)
         data = root.require_group("data")
-        data["point_cloud"] = np.concatenate([e.point_cloud for e in episodes])
+        data["point_cloud"] = np.concatenate([dense_clouds(e) for e in episodes])
         data["state"] = np.concatenate([e.agent_pos for e in episodes])
         data["action"] = np.concatenate([e.action for e in episodes])
         root.require_group("meta")["episode_ends"] = np.cumsum([e.length for e in episodes]).astype(np.int64)
