@@ -37,13 +37,30 @@ def input_error_line(err: BaseException) -> str:
 @contextlib.contextmanager
 def user_errors(*also: type[Exception]) -> Iterator[None]:
     """Bad input (InputError, FileNotFoundError, and ``also``) → one line on stderr, exit 2; a missing
-    optional part → one line, exit 3."""
+    optional part → one line, exit 3. Flag values that a command's parameter model refuses (pydantic's
+    ValidationError) are bad input too, named by their flag."""
+    from pydantic import ValidationError
+
     try:
         yield
     except (InputError, FileNotFoundError, *also) as err:
         fail(input_error_line(err), EXIT_INPUT)
+    except ValidationError as err:
+        fail(str(flag_error(err)), EXIT_INPUT)
     except UnavailableError as err:
         fail(str(err), EXIT_UNAVAILABLE)
+
+
+def flag_error(err: Any) -> InputError:
+    """``<command line>: --<flag>: <message>`` for a command's parameter model's ValidationError (its
+    first error; the field ``min_episodes_per_task`` is the flag ``--min-episodes-per-task``); another
+    model's is named by the model."""
+    if not err.title.endswith(("Params", "Settings", "Config")):
+        return InputError.from_validation(f"<{err.title}>", err)
+    line = InputError.from_validation("<command line>", err)
+    flag, _, rest = line.field.partition(".")
+    flag = "--" + flag.replace("_", "-") + (f".{rest}" if rest else "")
+    return InputError("<command line>", flag, line.message)
 
 
 class Progress:

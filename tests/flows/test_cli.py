@@ -128,6 +128,18 @@ BAD = {
         ["eval", "--checkpoint", "{out}", "--task", "Lift", "--robots", "Panda,UR5e"],
         "{out}: <file>: checkpoint folder not found",
     ),
+    "flag-out-of-range": (
+        ["generate", "{root}/t.yaml", "--out", "{out}", "--min-episodes-per-task", "0"],
+        "<command line>: --min-episodes-per-task: Input should be greater than or equal to 1",
+    ),
+    "ingest-points": (
+        ["ingest", "{session}", "--out", "{out}", "--points", "0"],
+        "<command line>: --points: Input should be greater than 0",
+    ),
+    "export-over-a-folder": (
+        ["data", "export", "{root}/src", "{no_cal}"],
+        "{no_cal}: <out>: exists and is not a DP3 zarr",
+    ),
 }
 
 
