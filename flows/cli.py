@@ -212,7 +212,9 @@ def evaluate(
             raise FileNotFoundError(2, "checkpoint folder not found", str(checkpoint))
         from flows.models import EvalParams, TrainEvalParams
         from flows.train_eval import train_eval
+        from tasks.checks import check_sim_choices
 
+        check_sim_choices(_names(task), _names(robots))
         ev = EvalParams(
             tasks=_names(task),
             robots=_names(robots),
@@ -244,9 +246,11 @@ def sim_collect(
     with user_errors():
         from flows.models import SimCollectParams
         from flows.sim import sim_collect as flow
-        from tasks.checks import check_dataset_uri
+        from tasks.checks import check_dataset_uri, check_sim_choices, check_tag_free
 
+        check_sim_choices([task], [robot], robot_flag="--robot")
         check_dataset_uri(out)
+        check_tag_free(out, tag)
         params = SimCollectParams(
             task=task,
             robot=robot,
@@ -301,7 +305,7 @@ def pipeline(
         from flows.models import EvalParams, PipelineParams, TrainSettings
         from flows.pipeline import pipeline as flow
         from schemas.errors import InputError
-        from tasks.checks import check_spec
+        from tasks.checks import check_sim_choices, check_spec
 
         if sessions and spec is None:
             raise InputError("<command line>", "--spec", "required with --session")
@@ -309,6 +313,8 @@ def pipeline(
             check_spec(spec)
         if evaluate and not (task and robot):
             raise InputError("<command line>", "--task/--robot", "required with --evaluate")
+        if evaluate:
+            check_sim_choices(task, robot, robot_flag="--robot")
         _runner(runner, address, workers)
         params = PipelineParams(
             sessions=sessions or None,

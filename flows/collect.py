@@ -31,12 +31,12 @@ def collect(params: CollectParams) -> CollectResult:
     ids = [e.meta.episode_id for e in episodes]
     name = ids[0] if len(ids) == 1 else "collected"
     with remembering_hashes():  # the tag's hashes serve the commit too
-        tag = params.tag or f"{name}-{fingerprint([episode_hash(e) for e in episodes])[:8]}"
         written = commit_episodes(
             params.results,
             params.out,
             episodes,
-            tag=tag,
+            tag=params.tag,
+            default_tag=f"{name}-{fingerprint([episode_hash(e) for e in episodes])[:8]}",
             lineage={
                 "flow": "collect",
                 "sessions": json.dumps([s.name for s in sessions]),

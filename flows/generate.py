@@ -10,7 +10,6 @@ the fan-out; a table artifact lists the branches; a markdown artifact sums up wi
 
 from __future__ import annotations
 
-import itertools
 import json
 
 from prefect import flow
@@ -19,25 +18,19 @@ from prefect.runtime import flow_run
 
 from flows import artifacts
 from flows.models import GenerateParams, GenerateResult
-from storage.write import tag_conflict
 from tasks.caching import bind, code_version, fingerprint
 from tasks.generate import GENERATION_CODE, JobPlan, annotate, generate_branch, inputs_fingerprint
 from tasks.materialise import commit_episodes
 from tasks.progress import report
 
 
-def default_tag(plans: list[JobPlan], uri: str) -> str:
-    """``<spec names>-<hash of specs, sources and generation code>``, or with ``.2``, ``.3``… when that
-    already names an older version (the dataset was restored or committed to since): a tag names one
-    version. Equal inputs and code give equal episodes, so a re-run's commit keeps the tag."""
+def default_tag(plans: list[JobPlan]) -> str:
+    """``<spec names>-<hash of specs, sources and generation code>`` (materialise adds ``.2``, ``.3``…
+    when that already names another version: a tag names one version). Equal inputs and code give
+    equal episodes, so a re-run's commit keeps the tag."""
     names = "+".join(dict.fromkeys(p.spec.name for p in plans))
     inputs = fingerprint([(p.spec_hash, p.source_hashes) for p in plans], code_version(GENERATION_CODE))
-    return free_tag(uri, f"{names}-{inputs[:8]}")
-
-
-def free_tag(uri: str, tag: str) -> str:
-    candidates = (tag if n == 1 else f"{tag}.{n}" for n in itertools.count(1))
-    return next(t for t in candidates if tag_conflict(uri, t) is None)
+    return f"{names}-{inputs[:8]}"
 
 
 def lineage(plans: list[JobPlan]) -> dict[str, str]:
@@ -69,12 +62,12 @@ def generate(params: GenerateParams) -> GenerateResult:
         report("generate", progress.done, len(branches))
     done = [(b, fetched[f], f.state.name) for f, b in futures.items()]
     episodes = [e for _, eps, _ in done for e in eps]
-    tag = params.tag or default_tag(plans, params.out)
     commit = commit_episodes(
         params.results,
         params.out,
         episodes,
-        tag=tag,
+        tag=params.tag,
+        default_tag=default_tag(plans),
         lineage=lineage(plans),
         flow_run_id=str(flow_run.id),
         return_state=True,

@@ -17,12 +17,12 @@ def sim_collect(params: SimCollectParams) -> CollectResult:
     episodes = bind(collect_expert, params.results)(
         params.task, params.robot, params.n, params.seed, params.points, params.camera_size
     )
-    tag = params.tag or f"sim-{params.task}-{params.robot}-n{params.n}-s{params.seed}"
     written = commit_episodes(
         params.results,
         params.out,
         episodes,
-        tag=tag,
+        tag=params.tag,
+        default_tag=f"sim-{params.task}-{params.robot}-n{params.n}-s{params.seed}",
         lineage={"flow": "sim-collect", "code_version": code_version(("umigen.sim",))},
         flow_run_id=str(flow_run.id),
     )

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import itertools
 import json
 from collections.abc import Iterable, Mapping, Sequence
 
@@ -145,6 +146,12 @@ def tag_conflict(uri: str, tag: str, moves: bool = False) -> int | None:
     return int(existing["version"])
 
 
+def free_tag(uri: str, tag: str, moves: bool = False) -> str:
+    """``tag``, else ``tag.2``, ``tag.3``…: the first that the next commit may take (``tag_conflict``)."""
+    candidates = (tag if n == 1 else f"{tag}.{n}" for n in itertools.count(1))
+    return next(t for t in candidates if tag_conflict(uri, t, moves) is None)
+
+
 def _tag(ds: lance.LanceDataset, tag: str, version: int) -> None:
     existing = ds.tags.list()
     if tag in existing:
@@ -159,6 +166,7 @@ def materialise(
     episodes: Sequence[Episode],
     *,
     tag: str | None = None,
+    default_tag: str | None = None,
     lineage: dict[str, str] | None = None,
     flow_run_id: str | None = None,
     hashes: Mapping[str, str] | None = None,
@@ -170,6 +178,7 @@ def materialise(
         episodes: episodes to add or update (ids unique within the call).
         tag: a readable name for the resulting version (applied to both tables); refused before
             anything is written (``InputError``) when it already names another version.
+        default_tag: without ``tag``: this tag, or with ``.2``, ``.3``… the first one still free.
         lineage: string key/values stored with the commit (spec hash, source hashes, code version…).
         flow_run_id: the Prefect flow run that produced them, kept per episode and per commit.
         hashes: ``content_hash`` of each episode by id, when the caller computed them already.
@@ -183,6 +192,8 @@ def materialise(
     given = hashes or {}
     hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}
     todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
+    if not tag and default_tag:
+        tag = free_tag(uri, default_tag, moves=bool(todo))
     if tag and (named := tag_conflict(uri, tag, moves=bool(todo))) is not None:
         raise InputError(uri, "tag", f"{tag!r} already names version {named}; choose another tag")
     props = {f"{LINEAGE_PREFIX}{k}": str(v) for k, v in (lineage or {}).items()}

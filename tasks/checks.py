@@ -50,3 +50,16 @@ def check_tag_free(uri: str, tag: str | None) -> None:
 
     if tag and (named := tag_conflict(uri, tag)) is not None:
         raise InputError(uri, "--tag", f"{tag!r} already names version {named}; choose another tag")
+
+
+def check_sim_choices(tasks: list[str], robots: list[str], robot_flag: str = "--robots") -> None:
+    """Every task and robot is one the simulation benchmark has."""
+    from tasks.optional import require
+
+    for flag, names, known in (
+        ("--task", tasks, require("umigen.sim.spec", "TASKS", "sim")),
+        (robot_flag, robots, require("umigen.sim.spec", "ROBOTS", "sim")),
+    ):
+        for name in names:
+            if name not in known:
+                raise InputError("<command line>", flag, f"expected one of {', '.join(known)}, got {name!r}")

@@ -25,21 +25,36 @@ def dataset_holds(inputs: dict[str, Any]) -> bool:
     return all(stored.get(e.meta.episode_id) == episode_hash(e) for e in inputs["episodes"])
 
 
+def _run_name() -> str:
+    from prefect.runtime import task_run
+
+    return f"materialise-{task_run.parameters.get('tag') or task_run.parameters.get('default_tag')}"
+
+
 @task(
     name="materialise",
-    task_run_name="materialise-{tag}",
+    task_run_name=_run_name,
     **cached(exclude=("flow_run_id",), holds=dataset_holds),
 )
 def materialise_episodes(
     uri: str,
     episodes: list[Episode],
     tag: str | None = None,
+    default_tag: str | None = None,
     lineage: dict[str, str] | None = None,
     flow_run_id: str | None = None,
 ) -> MaterialiseResult:
     """Write ``episodes`` to the dataset at ``uri`` in one commit per table (``storage.materialise``)."""
     hashes = {e.meta.episode_id: episode_hash(e) for e in episodes}
-    return materialise(uri, episodes, tag=tag, lineage=lineage, flow_run_id=flow_run_id, hashes=hashes)
+    return materialise(
+        uri,
+        episodes,
+        tag=tag,
+        default_tag=default_tag,
+        lineage=lineage,
+        flow_run_id=flow_run_id,
+        hashes=hashes,
+    )
 
 
 def commit_episodes(results: Path | None, uri: str, episodes: list[Episode], **options: Any) -> Any:

@@ -128,6 +128,14 @@ BAD = {
         ["eval", "--checkpoint", "{out}", "--task", "Lift", "--robots", "Panda,UR5e"],
         "{out}: <file>: checkpoint folder not found",
     ),
+    "sim-task": (
+        ["sim", "collect", "--task", "Door", "--robot", "Panda", "-n", "1", "--out", "{out}"],
+        "<command line>: --task: expected one of Lift, Stack, PickPlaceCan, NutAssemblySquare, CloseDrawer",
+    ),
+    "eval-robot": (
+        ["eval", "--checkpoint", "{root}", "--task", "Lift", "--robots", "Panda,Sawyer"],
+        "<command line>: --robots: expected one of Panda, UR5e, Kinova3, IIWA, got 'Sawyer'",
+    ),
     "flag-out-of-range": (
         ["generate", "{root}/t.yaml", "--out", "{out}", "--min-episodes-per-task", "0"],
         "<command line>: --min-episodes-per-task: Input should be greater than or equal to 1",

@@ -13,7 +13,6 @@ import time
 import pyarrow.compute as pc
 import pytest
 
-from flows.generate import free_tag
 from storage import (
     diff_versions,
     list_tags,
@@ -35,7 +34,6 @@ from tests.flows.support import (
     toy_sources,
     toy_spec,
 )
-from tests.generation.synthetic import synthetic_episode
 
 PER_SOURCE = len(PLACEMENTS) * 9
 
@@ -203,19 +201,3 @@ w._merge = merge
     assert len(ids) == len(set(ids)) == 2 * n
     assert {i.split("-")[0] for i in ids} == {"a", "b"}
     assert open_frames(out).count_rows() == 2 * n * 30
-
-
-def test_a_default_tag_that_names_an_older_version_gets_a_suffix(tmp_path):
-    uri = str(tmp_path)
-
-    def commit(eid: str, tag: str | None = None) -> None:
-        ep = synthetic_episode(seed=len(eid))
-        ep = dataclasses.replace(ep, meta=ep.meta.model_copy(update={"episode_id": eid}))
-        materialise(uri, [ep], tag=tag)
-
-    assert free_tag(uri, "gen") == "gen"  # no dataset yet
-    commit("a", tag="gen")
-    assert free_tag(uri, "gen") == "gen"  # a re-run's commit keeps the tag of the latest version
-    commit("bb", tag="gen.2")
-    commit("ccc")
-    assert free_tag(uri, "gen") == "gen.3"

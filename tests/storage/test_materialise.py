@@ -141,6 +141,17 @@ def test_an_episode_rewritten_shorter_keeps_only_its_new_frames(tmp_path):
     np.testing.assert_array_equal(read_episode(uri, "a").point_cloud, shorter.point_cloud)
 
 
+def test_a_default_tag_that_is_taken_gets_the_first_free_suffix(tmp_path):
+    uri = str(tmp_path)
+    assert materialise(uri, [make_episode("a")], default_tag="gen").tag == "gen"
+    assert materialise(uri, [make_episode("a")], default_tag="gen").tag == "gen"  # a re-run keeps it
+    materialise(uri, [make_episode("b", seed=1)], tag="gen.2")
+    assert materialise(uri, [make_episode("c", seed=2)], default_tag="gen").tag == "gen.3"
+    restore_version(uri, "gen")  # the commit after a restore: gen names an older version now
+    assert materialise(uri, [make_episode("b", seed=1)], default_tag="gen").tag == "gen.4"
+    assert materialise(uri, [make_episode("d", seed=3)], tag="mine", default_tag="gen").tag == "mine"
+
+
 def test_duplicate_ids_in_one_call_are_refused(tmp_path):
     with pytest.raises(ValueError, match="appears twice"):
         materialise(str(tmp_path), [make_episode("a"), make_episode("a", seed=1)])
