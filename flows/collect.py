@@ -43,7 +43,7 @@ def collect(params: CollectParams) -> CollectResult:
                 "code_version": code_version(INGEST_CODE),
             },
             flow_run_id=str(flow_run.id),
-        )
+        ).result
     if params.emit_events:
         for session, eid in zip(sessions, ids, strict=True):
             emit_session_collected(str(session), eid, params.out, written.frames_version)

@@ -70,9 +70,8 @@ def generate(params: GenerateParams) -> GenerateResult:
         default_tag=default_tag(plans),
         lineage=lineage(plans),
         flow_run_id=str(flow_run.id),
-        return_state=True,
     )
-    written = commit.result()
+    written = commit.result
     artifacts.table(
         "generated-episodes",
         [
@@ -99,7 +98,7 @@ def generate(params: GenerateParams) -> GenerateResult:
         unchanged=written.episodes_unchanged,
         branches=len(branches),
         cached_branches=cached,
-        commit_cached=commit.name == "Cached",
+        commit_cached=commit.cached,
     )
     artifacts.summary(
         "generate-summary",

@@ -8,6 +8,7 @@ deleted or restored to an older version, the write runs again.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -57,8 +58,23 @@ def materialise_episodes(
     )
 
 
-def commit_episodes(results: Path | None, uri: str, episodes: list[Episode], **options: Any) -> Any:
+@dataclasses.dataclass(frozen=True)
+class Commit:
+    """What a flow's commit did in this run: ``result``, and whether the task was ``cached`` (then
+    nothing was written in this run: every episode counts as unchanged)."""
+
+    result: MaterialiseResult
+    cached: bool
+
+
+def commit_episodes(results: Path | None, uri: str, episodes: list[Episode], **options: Any) -> Commit:
     """Call ``materialise_episodes`` (results bound to ``results``) so that its cache key and its body
     hash each episode once between them (``remembering_hashes``); ``options`` as for the task call."""
     with remembering_hashes():
-        return bind(materialise_episodes, results)(uri, episodes, **options)
+        state = bind(materialise_episodes, results)(uri, episodes, return_state=True, **options)
+    result, cached = state.result(), state.name == "Cached"
+    if cached:
+        result = dataclasses.replace(
+            result, episodes_written=0, episodes_unchanged=len(episodes), frame_rows_written=0
+        )
+    return Commit(result, cached)

@@ -91,6 +91,7 @@ def test_rerun_in_a_new_process_is_all_cached_and_changes_no_row(first_run, pref
     states = task_states(r["flow_run_id"], expected)
     assert len(states) == expected and set(states.values()) == {"Cached"}, states
     assert r["commit_cached"] and r["version"] == first_run["result"]["version"]
+    assert r["written"] == 0 and r["unchanged"] == r["episodes"]  # this run wrote nothing
     assert [v.version for v in list_versions(out)] == [1]
     after = open_frames(out).to_table(columns=["episode_id", "frame"]).sort_by([("episode_id", "ascending")])
     assert after.equals(before)

@@ -79,7 +79,7 @@ def test_a_commit_hashes_each_episode_once_for_its_key_and_its_write(
 
     monkeypatch.setattr(tasks.caching, "content_hash", counted)
     monkeypatch.setattr(storage.write, "content_hash", counted)
-    written = commit_episodes(tmp_path / "results", str(tmp_path / "ds"), episodes, tag="once")
+    written = commit_episodes(tmp_path / "results", str(tmp_path / "ds"), episodes, tag="once").result
     assert written.episodes_written == 2 and sorted(calls) == sorted(e.meta.episode_id for e in episodes)
 
 
