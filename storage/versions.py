@@ -5,8 +5,10 @@ from __future__ import annotations
 import dataclasses
 from datetime import datetime
 
-from storage.location import EPISODES, FRAMES, table_uri
-from storage.read import DatasetRef, _dataset, open_episodes
+import lance
+
+from storage.location import EPISODES, FRAMES, storage_options, table_uri
+from storage.read import FRAMES_VERSION_KEY, DatasetRef, _dataset, open_episodes
 from storage.write import LINEAGE_PREFIX
 
 
@@ -82,10 +84,27 @@ def diff_versions(uri: str, a: int | str, b: int | str) -> VersionDiff:
     )
 
 
+def _restore(uri: str, version: int, props: dict[str, str]) -> lance.LanceDataset:
+    """Commit a Restore of ``version`` on the table at ``uri``, with transaction properties."""
+    latest = _dataset(uri, None)
+    txn = lance.Transaction(
+        read_version=latest.version,
+        operation=lance.LanceOperation.Restore(version),
+        transaction_properties=props,
+    )
+    return lance.LanceDataset.commit(
+        uri, txn, read_version=latest.version, storage_options=storage_options(uri)
+    )
+
+
 def restore_version(uri: str, version: int | str) -> int:
-    """Make ``version`` the latest again (a new commit on both tables); returns the new frames version."""
+    """Make ``version`` the latest again (a new commit on both tables, its lineage naming the restored
+    version); returns the new frames version."""
     episodes = open_episodes(DatasetRef(uri, version))
     frames = _dataset(table_uri(uri, FRAMES), version)
-    frames.restore()
-    _dataset(table_uri(uri, EPISODES), episodes.version).restore()
-    return _dataset(table_uri(uri, FRAMES), None).version
+    lineage = {f"{LINEAGE_PREFIX}flow": "restore", f"{LINEAGE_PREFIX}restored_version": str(frames.version)}
+    restored = _restore(table_uri(uri, FRAMES), frames.version, lineage)
+    _restore(
+        table_uri(uri, EPISODES), episodes.version, lineage | {FRAMES_VERSION_KEY: str(restored.version)}
+    )
+    return restored.version

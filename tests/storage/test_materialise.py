@@ -101,9 +101,11 @@ def test_restoring_an_old_version_makes_it_latest(tmp_path):
     uri = str(tmp_path)
     materialise(uri, [make_episode("a")], tag="v1")
     materialise(uri, [make_episode("b", seed=1)])
-    restore_version(uri, "v1")
+    restored = restore_version(uri, "v1")
     assert list_episode_ids(uri) == ["a"]
     assert [e.meta.episode_id for e in read_episodes(uri)] == ["a"]
+    assert [e.meta.episode_id for e in read_episodes(f"{uri}@{restored}")] == ["a"]  # by its new number
+    assert list_versions(uri)[-1].lineage == {"flow": "restore", "restored_version": "1"}
 
 
 def test_a_tag_cannot_be_moved_to_another_version_and_nothing_is_written(tmp_path):
