@@ -103,18 +103,20 @@ class JobPlan(BaseModel):
 
 
 def inputs_fingerprint(spec_path: Path) -> str:
-    """A cheap content hash of what ``spec_path``'s job reads besides the spec: its source (the zarr's
-    files, or the stored content hashes of the Lance episodes it selects), resolved as generation
-    resolves it, and its saved annotation file. ``annotate`` loads and checks them for real."""
+    """A cheap content hash of what ``spec_path``'s job reads besides the spec's text: its source (the
+    zarr's files, or the stored content hashes of the Lance episodes it selects), resolved as
+    generation resolves it, its saved annotation file, and where the spec is (the plan records it,
+    and lineage names it). ``annotate`` loads and checks them for real."""
     spec = read_spec(spec_path)
+    where = str(Path(spec_path).resolve())
     uri = resolve_uri(spec.source.uri, spec_path)
     annotations = spec.annotation.file if spec.annotation is not None else None
     saved = Path(resolve_uri(annotations, spec_path)) if annotations else None
     if spec.source.format == "dp3-zarr":
-        return fingerprint(Path(uri), saved)
+        return fingerprint(where, Path(uri), saved)
     hashes = stored_hashes(uri)
     wanted = spec.source.episodes if spec.source.episodes is not None else sorted(hashes)
-    return fingerprint([(eid, hashes.get(eid)) for eid in wanted], saved)
+    return fingerprint(where, [(eid, hashes.get(eid)) for eid in wanted], saved)
 
 
 def warm_up(spec_paths: list[Path]) -> None:

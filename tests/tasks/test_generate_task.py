@@ -96,9 +96,17 @@ def test_a_relative_source_is_read_from_the_spec_folder_whatever_the_working_fol
         ),
         spec.parent / "relative.yaml",
     )
+    monkeypatch.chdir(spec.parent)
+    here = inputs_fingerprint(relative)
     monkeypatch.chdir(tmp_path)
     check_spec(relative)  # the command's early check finds it too
-    assert inputs_fingerprint(relative) == inputs_fingerprint(spec)
+    assert inputs_fingerprint(relative) == here
+
+
+def test_a_spec_copied_elsewhere_is_planned_again_so_its_plan_and_lineage_name_the_copy(spec, tmp_path):
+    copy = tmp_path / "copy.yaml"
+    copy.write_bytes(spec.read_bytes())  # its source is an absolute URI: the same job
+    assert inputs_fingerprint(copy) != inputs_fingerprint(spec)  # so annotate's cache key differs
 
 
 def test_editing_a_saved_annotation_file_changes_the_keys_of_annotate_and_of_every_branch(spec, tmp_path):
