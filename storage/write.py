@@ -161,6 +161,29 @@ def _tag(ds: lance.LanceDataset, tag: str, version: int) -> None:
     ds.tags.create(tag, version)
 
 
+def _check_columns(
+    uri: str, episodes: Sequence[Episode], tables: Sequence[pa.Table], stored: lance.LanceDataset | None
+) -> None:
+    """Refuse, before anything is written, frame columns whose types differ between the episodes
+    (e.g. clouds of different point counts) or from the dataset's, and columns the dataset lacks."""
+    seen: dict[str, tuple[pa.DataType, str]] = {}
+    schema = stored.schema if stored is not None else None
+    for episode, table in zip(episodes, tables, strict=True):
+        eid = episode.meta.episode_id
+        for field in table.schema:
+            first, first_id = seen.setdefault(field.name, (field.type, eid))
+            if field.type != first:
+                what = f"episode {eid!r} holds {field.type}, episode {first_id!r} {first}"
+                raise InputError(uri, field.name, f"{what}: one dataset holds one layout")
+            if schema is None:
+                continue
+            if field.name not in schema.names:
+                raise InputError(uri, field.name, f"episode {eid!r} holds a column the dataset lacks")
+            if schema.field(field.name).type != field.type:
+                what = f"episode {eid!r} holds {field.type}, the dataset {schema.field(field.name).type}"
+                raise InputError(uri, field.name, what)
+
+
 def materialise(
     uri: str,
     episodes: Sequence[Episode],
@@ -201,7 +224,9 @@ def materialise(
     props[f"{LINEAGE_PREFIX}episodes"] = json.dumps(sorted(hashes))
     frame_rows = 0
     if todo:
-        frames = pa.concat_tables([frames_table(e) for e in todo], promote_options="default")
+        tables = [frames_table(e) for e in todo]
+        _check_columns(uri, todo, tables, _open(frames_uri))
+        frames = pa.concat_tables(tables, promote_options="default")
         frame_rows = frames.num_rows
         fds = _merge(frames_uri, frames, FRAME_KEYS, props)
         rows = [episode_row(e, flow_run_id, fds.version, hashes[e.meta.episode_id]) for e in todo]

@@ -154,6 +154,23 @@ def test_a_default_tag_that_is_taken_gets_the_first_free_suffix(tmp_path):
     assert materialise(uri, [make_episode("d", seed=3)], tag="mine", default_tag="gen").tag == "mine"
 
 
+def test_episodes_of_another_layout_are_refused_before_anything_is_written(tmp_path):
+    uri = str(tmp_path)
+    with pytest.raises(
+        InputError, match=r"point_cloud: episode 'b' holds fixed_size_list<item: float>\[48\]"
+    ):
+        materialise(uri, [make_episode("a", N=16), make_episode("b", N=8)])
+    assert not (tmp_path / "frames.lance").exists()
+    materialise(uri, [make_episode("a", N=16)])
+    with pytest.raises(InputError, match="point_cloud: episode 'b' holds .*, the dataset"):
+        materialise(uri, [make_episode("b", N=8)])
+    plain = make_episode("c", seed=2)
+    plain.extras["labels"] = np.zeros((5, 16, 6), np.float32)
+    with pytest.raises(InputError, match="labels: episode 'c' holds a column the dataset lacks"):
+        materialise(uri, [plain])
+    assert list_episode_ids(uri) == ["a"] and len(list_versions(uri)) == 1
+
+
 def test_duplicate_ids_in_one_call_are_refused(tmp_path):
     with pytest.raises(ValueError, match="appears twice"):
         materialise(str(tmp_path), [make_episode("a"), make_episode("a", seed=1)])
