@@ -72,12 +72,11 @@ def ingest(
     """Ingest session folder(s): calibrate to episodes and materialise them as one dataset version."""
     session = Session(verbose)
     with user_errors():
-        from tasks.checks import check_dataset_uri, check_session, check_tag_free
+        from tasks.checks import check_dataset_uri, check_distinct, check_session, check_tag_free
 
         check_dataset_uri(out)
         check_tag_free(out, tag)
-        for s in sessions:
-            check_session(s, calibration)
+        check_distinct(sessions, [check_session(s, calibration) for s in sessions], "session_id")
         from flows.collect import collect
         from flows.models import CollectParams
 
@@ -114,12 +113,11 @@ def generate(
     """Generate demos from spec(s) and materialise them as one tagged dataset version."""
     session = Session(verbose)
     with user_errors():
-        from tasks.checks import check_dataset_uri, check_spec, check_tag_free
+        from tasks.checks import check_dataset_uri, check_distinct, check_spec, check_tag_free
 
         check_dataset_uri(out)
         check_tag_free(out, tag)
-        for s in specs:
-            check_spec(s)
+        check_distinct(specs, [check_spec(s) for s in specs], "name")
         from flows.generate import generate as generate_flow
         from flows.models import GenerateParams
 

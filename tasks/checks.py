@@ -11,17 +11,27 @@ from pathlib import Path
 from schemas.errors import InputError
 
 
-def check_session(session: Path, calibration: Path | None) -> None:
-    """The session folder parses and has a calibration (its own or ``calibration``)."""
+def check_session(session: Path, calibration: Path | None) -> str:
+    """The session folder parses and has a calibration (its own or ``calibration``); returns its id."""
     from umigen.io.session_folder import read_session
 
     rec = read_session(session, calibration)
     if rec.calibration is None:
         raise InputError(session / rec.files.calibration, "<file>", "no calibration: give --calibration FILE")
+    return rec.manifest.session_id
 
 
-def check_spec(spec_path: Path) -> None:
-    """The spec parses and its source exists (a relative path is taken from the spec's folder)."""
+def check_distinct(paths: list[Path], names: list[str], what: str) -> None:
+    """No two inputs share a name (their episodes would share ids in one commit)."""
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            first = paths[names.index(name)]
+            raise InputError(paths[i], what, f"{name!r} again (also {first}): give each only once")
+
+
+def check_spec(spec_path: Path) -> str:
+    """The spec parses and its source exists (a relative path is taken from the spec's folder);
+    returns its name."""
     from storage.read import open_episodes
     from umigen.generation.job import read_spec
     from umigen.generation.sources import resolve_uri
@@ -31,11 +41,12 @@ def check_spec(spec_path: Path) -> None:
     if spec.source.format == "dp3-zarr":
         if not Path(uri).exists():
             raise InputError(spec_path, "source.uri", f"{uri}: zarr not found")
-        return
+        return spec.name
     try:
         open_episodes(uri)
     except FileNotFoundError as err:
         raise InputError(spec_path, "source.uri", f"no dataset ({err})") from None
+    return spec.name
 
 
 def check_dataset_uri(uri: str, field: str = "--out") -> None:

@@ -136,6 +136,14 @@ BAD = {
         ["eval", "--checkpoint", "{root}", "--task", "Lift", "--robots", "Panda,Sawyer"],
         "<command line>: --robots: expected one of Panda, UR5e, Kinova3, IIWA, got 'Sawyer'",
     ),
+    "spec-twice": (
+        ["generate", "{root}/t.yaml", "{root}/t.yaml", "--out", "{out}"],
+        "{root}/t.yaml: name: 'toy' again (also {root}/t.yaml): give each only once",
+    ),
+    "session-twice": (
+        ["ingest", "{session}", "{session}", "--out", "{out}"],
+        "{session}: session_id: ",
+    ),
     "flag-out-of-range": (
         ["generate", "{root}/t.yaml", "--out", "{out}", "--min-episodes-per-task", "0"],
         "<command line>: --min-episodes-per-task: Input should be greater than or equal to 1",

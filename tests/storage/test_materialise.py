@@ -162,7 +162,7 @@ def test_episodes_of_another_layout_are_refused_before_anything_is_written(tmp_p
         materialise(uri, [make_episode("a", N=16), make_episode("b", N=8)])
     assert not (tmp_path / "frames.lance").exists()
     materialise(uri, [make_episode("a", N=16)])
-    with pytest.raises(InputError, match="point_cloud: episode 'b' holds .*, the dataset"):
+    with pytest.raises(InputError, match=r"point_cloud: episode 'b' holds .*, the dataset"):
         materialise(uri, [make_episode("b", N=8)])
     plain = make_episode("c", seed=2)
     plain.extras["labels"] = np.zeros((5, 16, 6), np.float32)
