@@ -28,12 +28,15 @@ Z_STEP_M = 0.015
 
 
 def stepwise_positions(D: np.ndarray, n: int, xy_first: bool) -> np.ndarray:
-    """(n, 3) cumulative offsets from the start for displacement ``D`` (3,), DemoGen's stepwise style."""
+    """(n, 3) cumulative offsets from the start for displacement ``D`` (3,), DemoGen's stepwise style:
+    z in ``Z_STEP_M`` steps, then xy in equal steps (``xy_first``: the other way round). Unlike
+    DemoGen, when the z steps alone would take every frame, the last frame is left for xy, so the
+    plan always ends at ``D`` (DemoGen's dropped the xy move)."""
     steps: list[np.ndarray] = []
     n_z = 0
     if D[2] != 0:
         dz_rounded = np.sign(D[2]) * np.round(abs(D[2]), 3)
-        n_z = min(int(abs(dz_rounded) / Z_STEP_M), n)
+        n_z = min(int(abs(dz_rounded) / Z_STEP_M), n - 1 if np.any(D[:2] != 0) else n)
         z_steps = np.zeros((n_z, 3))
         z_steps[:, 2] = np.sign(D[2]) * Z_STEP_M
         if n_z:
