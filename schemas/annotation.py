@@ -89,6 +89,15 @@ class Annotation(BaseModel):
             expected = stage.end
         if expected != self.length:
             raise ValueError(f"stages end at frame {expected} but the episode has {self.length} frames")
+        for i in range(1, len(self.stages)):
+            before, stage = self.stages[i - 1], self.stages[i]
+            if stage.kind == before.kind == "motion":
+                raise ValueError(f"stages {i - 1} and {i} are both motion: join them into one")
+            if stage.kind == before.kind == "skill" and stage.object != before.object:
+                raise ValueError(
+                    f"stages {i - 1} and {i}: a skill on {stage.object!r} follows one on {before.object!r} "
+                    "with no motion stage between them to replan the move"
+                )
         names = [o.name for o in self.objects]
         if len(set(names)) != len(names):
             raise ValueError(f"object names must be unique, got {names}")

@@ -130,3 +130,31 @@ def test_an_invalid_yaml_spec_names_its_field(tmp_path):
     path.write_text("source: {uri: x}\nobjects: []\nstages: [{kind: motion}]\nplacements: [{}]\n")
     with pytest.raises(InputError, match=r"bad.yaml: objects: List should have at least 1 item"):
         read_spec(path)
+
+
+@pytest.mark.parametrize(
+    ("stages", "message"),
+    [
+        (
+            [{"kind": "motion", "until": 4}, {"kind": "motion", "until": 8}, *STAGES[1:]],
+            "stages 0 and 1 are both motion",
+        ),
+        (
+            [STAGES[0], {"kind": "skill", "object": "cube", "until": 22}, STAGES[3]],
+            "stages 1 and 2: a skill on 'bin' follows one on 'cube' with no motion stage",
+        ),
+    ],
+)
+def test_stages_that_cannot_be_replanned_are_refused(stages, message):
+    with pytest.raises(InputError, match=f"spec.yaml: stages: {message}"):
+        annotate(synthetic_spec(stages=stages))
+
+
+def test_an_inverted_box_is_one_line_naming_the_box():
+    spec = synthetic_spec()
+    data = spec.model_dump(mode="json")
+    data["objects"][0]["bbox"] = [[0.53, 0.13, 0.05], [0.47, 0.07, 0.0]]
+    with pytest.raises(InputError) as err:
+        annotate(GenerationSpec.model_validate(data))
+    assert str(err.value).startswith("spec.yaml: objects.0.bbox: ") and "\n" not in str(err.value)
+    assert "errors.pydantic.dev" not in str(err.value)

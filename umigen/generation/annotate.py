@@ -53,8 +53,10 @@ def annotation_from_spec(
         try:
             corners = obj.boxes(n_sources)[index]
             objects.append(ObjectLabel(name=obj.name, role=obj.role, box=Box.from_corners(corners)))
-        except (ValueError, ValidationError) as err:
-            raise InputError(spec_path, f"objects.{i}.bbox", str(err).splitlines()[-1]) from None
+        except ValidationError as err:
+            raise InputError.from_validation(spec_path, err, prefix=f"objects.{i}.bbox") from None
+        except ValueError as err:
+            raise InputError(spec_path, f"objects.{i}.bbox", str(err)) from None
     try:
         ann = Annotation(episode_id=ep.meta.episode_id, length=T, stages=stages, objects=objects)
     except ValidationError as err:
