@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
 from schemas import InputError
-from schemas.annotation import AnnotationSet
+from schemas.annotation import Annotation, AnnotationSet, Box, ObjectLabel
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.example import GroundTruth
 from umigen.generation.job import read_annotations, write_annotations
 from umigen.io.session_folder import read_session
-from umigen.segmentation.auto import auto_annotation, gripper_events
+from umigen.segmentation.auto import auto_annotation, detect_stages, gripper_events
 
 
 @pytest.fixture(scope="module")
@@ -61,3 +63,27 @@ def test_an_edited_annotation_with_a_gap_is_refused(episode, tmp_path):
 def test_a_gripper_that_never_closes_cannot_be_annotated():
     with pytest.raises(ValueError, match="never changes"):
         gripper_events(np.full(10, 0.08))
+
+
+CUBE = ObjectLabel(name="cube", role="manipulated", box=Box(min=(0.45, -0.05, 0.0), max=(0.55, 0.05, 0.05)))
+BIN = ObjectLabel(name="bin", role="target", box=Box(min=(0.45, 0.45, 0.0), max=(0.55, 0.55, 0.05)))
+
+
+def _path(*waypoints: tuple[float, float, float], frames: int = 10) -> np.ndarray:
+    """(T, 3): straight segments between waypoints, ``frames`` per segment."""
+    legs = [np.linspace(a, b, frames, endpoint=False) for a, b in itertools.pairwise(waypoints)]
+    return np.concatenate([*legs, [waypoints[-1]]])
+
+
+def test_a_grasp_closed_outside_the_radius_still_makes_a_skill_holding_it():
+    ee = _path((0.5, -0.4, 0.3), (0.5, -0.2, 0.2), (0.5, 0.0, 0.4))  # never within 6 cm of the cube
+    stages = detect_stages(ee, [CUBE], close=10, open_=None, threshold_m=0.06)
+    skill = next(s for s in stages if s.kind == "skill")
+    assert skill.start <= 10 < skill.end
+    Annotation(episode_id="x", length=len(ee), stages=stages, objects=[CUBE])  # a valid annotation
+
+
+def test_no_target_skill_when_the_episode_ends_before_reaching_the_target():
+    ee = _path((0.5, -0.3, 0.3), (0.5, 0.0, 0.03), (0.5, 0.2, 0.3))  # grasps, then leaves; no bin
+    stages = detect_stages(ee, [CUBE, BIN], close=10, open_=len(ee) - 1, threshold_m=0.06)
+    assert [s.kind for s in stages] == ["motion", "skill", "motion"] and stages[-1].end == len(ee)

@@ -111,9 +111,10 @@ def detect_stages(
     obj = objects[0]
     centre = (np.asarray(obj.box.min) + np.asarray(obj.box.max)) / 2
     dist = np.linalg.norm(ee_xyz - centre, axis=1)
-    s1 = approach_start(dist, close, threshold_m)
-    left = np.flatnonzero(dist[close:] > threshold_m)
-    e1 = close + int(left[0]) if left.size else T
+    # the skill always holds the grasp frame, even when the end-effector closes beyond the radius
+    s1 = min(approach_start(dist, close, threshold_m), close)
+    left = np.flatnonzero(dist[close + 1 :] > threshold_m)
+    e1 = close + 1 + int(left[0]) if left.size else T
     stages = []
     if s1 > 0:
         stages.append(Stage(kind="motion", start=0, end=s1))
@@ -123,9 +124,11 @@ def detect_stages(
         tc = (np.asarray(tgt.box.min) + np.asarray(tgt.box.max)) / 2
         tdist = np.linalg.norm(ee_xyz[:, :2] - tc[:2], axis=1)
         s2 = max(approach_start(tdist, open_, threshold_m), e1 + 1)
-        stages.append(Stage(kind="motion", start=e1, end=s2))
-        stages.append(Stage(kind="skill", start=s2, end=T, object=tgt.name))
-    elif e1 < T:
+        if s2 < T:  # else the episode ends before the target is reached: no skill on it
+            stages.append(Stage(kind="motion", start=e1, end=s2))
+            stages.append(Stage(kind="skill", start=s2, end=T, object=tgt.name))
+            return stages
+    if e1 < T:
         stages.append(Stage(kind="motion", start=e1, end=T))
     return stages
 
