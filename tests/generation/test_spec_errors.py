@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import yaml
@@ -158,3 +160,26 @@ def test_an_inverted_box_is_one_line_naming_the_box():
         annotate(GenerationSpec.model_validate(data))
     assert str(err.value).startswith("spec.yaml: objects.0.bbox: ") and "\n" not in str(err.value)
     assert "errors.pydantic.dev" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("field", "dims", "message"),
+    [
+        (
+            "state",
+            {"position": [0, 3], "rotation6d": [3, 9]},
+            r"state.rotation6d: dims \[3, 9\] exceed episode toy's 7",
+        ),
+        (
+            "action",
+            {"position": [8, 11], "kind": "absolute"},
+            r"action.position: dims \[8, 11\] exceed episode toy's 10",
+        ),
+    ],
+)
+def test_dims_beyond_the_episode_vectors_are_refused_naming_the_field(field, dims, message):
+    ep = synthetic_episode()
+    if field == "state":
+        ep = dataclasses.replace(ep, agent_pos=ep.agent_pos[:, :7])
+    with pytest.raises(InputError, match=f"spec.yaml: {message}"):
+        source_episode(ep, synthetic_spec(**{field: dims}), "spec.yaml")

@@ -27,10 +27,20 @@ class SourceEpisode:
     oriented: bool
 
 
-def source_episode(ep: Episode, spec: GenerationSpec) -> SourceEpisode:
+def _check_dims(ep: Episode, spec: GenerationSpec, spec_path: Path | str) -> None:
+    """Every dims range of the spec lies within its vector (``agent_pos`` / ``action``) of ``ep``."""
+    for vector, values, dims in (("state", ep.agent_pos, spec.state), ("action", ep.action, spec.action)):
+        for field in ("position", "rotation6d"):
+            span = getattr(dims, field)
+            if span is not None and span[1] > values.shape[1]:
+                what = f"episode {ep.meta.episode_id}'s {values.shape[1]} {vector} dims"
+                raise InputError(spec_path, f"{vector}.{field}", f"dims {list(span)} exceed {what}")
+
+
+def source_episode(ep: Episode, spec: GenerationSpec, spec_path: Path | str = "<spec>") -> SourceEpisode:
+    """``ep`` with its end-effector trajectory, per ``spec``'s state / action dims (checked)."""
+    _check_dims(ep, spec, spec_path)
     lo, hi = spec.state.position
-    if ep.agent_pos.shape[1] < hi or ep.action.shape[1] < spec.action.position[1]:
-        raise InputError(spec.source.uri, "state.position", f"episode {ep.meta.episode_id} has too few dims")
     T = ep.length
     if ep.ee_pose is not None:
         T_ee, oriented = pose7_to_matrix(ep.ee_pose), True
@@ -73,4 +83,4 @@ def load_sources(spec: GenerationSpec, spec_path: Path | str) -> list[SourceEpis
             if any(not 0 <= i < len(eps) for i in spec.episodes):
                 raise InputError(spec_path, "episodes", f"indices must lie in 0..{len(eps) - 1}")
             eps = [eps[i] for i in spec.episodes]
-    return [source_episode(ep, spec) for ep in eps]
+    return [source_episode(ep, spec, spec_path) for ep in eps]
