@@ -101,3 +101,15 @@ def test_the_error_is_a_single_line(session):
         ingest(session)
     assert "\n" not in str(err.value)
     assert np.char.count(str(err.value), ": ") >= 2
+
+
+def test_a_colour_image_that_is_not_rgb_names_the_image(session):
+    from PIL import Image
+
+    png = next((session / "color").glob("*.png"))
+    rgb = np.asarray(Image.open(png))
+    Image.fromarray(np.stack([rgb[..., 0], rgb[..., 1]], axis=-1), mode="LA").save(png)
+    with pytest.raises(
+        InputError, match=rf"{png.name}: color: expected uint8 320x240 RGB, got uint8 \(240, 320, 2\)"
+    ):
+        ingest(session)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import zarr
 
 from schemas import Episode, EpisodeMeta, InputError
 from umigen.io.dp3_zarr import read_dp3_zarr, write_dp3_zarr
@@ -55,3 +56,20 @@ def test_an_existing_zarr_is_replaced_but_any_other_folder_is_refused(tmp_path):
         write_dp3_zarr(other, [episode("a", [8])])
     assert (other / "keep.txt").read_text() == "important"
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary left
+
+
+@pytest.mark.parametrize(
+    ("array", "value", "message"),
+    [
+        ("data/state", np.zeros(4, np.float32), r"data/state: expected \(T, D\), got \(4,\)"),
+        ("data/point_cloud", np.zeros((4, 8, 4), np.float32), r"data/point_cloud: expected \(T, N, 3 or 6\)"),
+        ("meta/episode_ends", np.array([2.5, 4.0]), "meta/episode_ends: expected integer"),
+    ],
+)
+def test_a_badly_shaped_array_is_one_line_naming_it(tmp_path, array, value, message):
+    path = write_dp3_zarr(tmp_path / "in.zarr", [episode("a", [8, 8]), episode("b", [8, 8], seed=1)])
+    root = zarr.open_group(str(path), mode="a", zarr_format=2)
+    del root[array]
+    root[array] = value
+    with pytest.raises(InputError, match=f"in.zarr: {message}"):
+        read_dp3_zarr(path)

@@ -45,10 +45,16 @@ def read_dp3_zarr(
         raise InputError(path, "data/state", "array missing (neither data/state nor data/agent_pos)")
     state = _array(root, state_key, path).astype(np.float32)
     action = _array(root, "data/action", path).astype(np.float32)
-    ends = _array(root, "meta/episode_ends", path).astype(np.int64)
+    ends = _array(root, "meta/episode_ends", path)
     total = len(cloud)
-    if cloud.ndim != 3 or cloud.shape[2] < 3:
-        raise InputError(path, "data/point_cloud", f"expected (T, N, 6), got {cloud.shape}")
+    if cloud.ndim != 3 or cloud.shape[2] not in (3, 6):
+        raise InputError(path, "data/point_cloud", f"expected (T, N, 3 or 6), got {cloud.shape}")
+    for key, values in ((state_key, state), ("data/action", action)):
+        if values.ndim != 2:
+            raise InputError(path, key, f"expected (T, D), got {values.shape}")
+    if ends.ndim != 1 or not np.issubdtype(ends.dtype, np.integer):
+        raise InputError(path, "meta/episode_ends", f"expected integer (E,), got {ends.dtype} {ends.shape}")
+    ends = ends.astype(np.int64)
     if len(state) != total or len(action) != total:
         raise InputError(
             path, "data", f"point_cloud/state/action lengths differ: {total}, {len(state)}, {len(action)}"
@@ -61,7 +67,7 @@ def read_dp3_zarr(
         raise InputError(path, "data", "holds NaN or infinite values")
     if cloud.shape[2] == 3:
         cloud = np.concatenate([cloud, np.zeros_like(cloud)], axis=2)
-    cloud = cloud[..., :6].astype(np.float32)
+    cloud = cloud.astype(np.float32)
     starts = np.concatenate([[0], ends[:-1]])
     chosen = range(len(ends)) if episodes is None else episodes
     out = []

@@ -101,9 +101,17 @@ def read_png(path: Path, field: str, dtype: type, manifest: SessionManifest) -> 
     elif dtype == np.uint8 and array.ndim == 3 and array.shape[2] == 4:
         array = array[..., :3]
     want = (manifest.intrinsics.height, manifest.intrinsics.width)
-    if array.dtype != dtype or array.shape[:2] != want or (dtype == np.uint8 and array.ndim != 3):
+    colour = dtype == np.uint8
+    kind = " RGB" if colour else ""
+    if (
+        array.dtype != dtype
+        or array.shape[:2] != want
+        or (colour and (array.ndim != 3 or array.shape[2] != 3))
+    ):
         raise InputError(
-            path, field, f"expected {dtype.__name__} {want[1]}x{want[0]}, got {array.dtype} {array.shape}"
+            path,
+            field,
+            f"expected {dtype.__name__} {want[1]}x{want[0]}{kind}, got {array.dtype} {array.shape}",
         )
     return array
 
