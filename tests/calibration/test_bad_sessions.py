@@ -113,3 +113,12 @@ def test_a_colour_image_that_is_not_rgb_names_the_image(session):
         InputError, match=rf"{png.name}: color: expected uint8 320x240 RGB, got uint8 \(240, 320, 2\)"
     ):
         ingest(session)
+
+
+def test_a_bad_row_after_blank_lines_is_named_by_its_line_in_the_file(session):
+    path = session / "poses.csv"
+    lines = path.read_text().splitlines()
+    lines[5], lines[6] = lines[6], lines[5]  # file lines 6 and 7: timestamps out of order
+    path.write_text("\n".join([lines[0], "", "", *lines[1:]]) + "\n")  # two blank lines: now 8 and 9
+    with pytest.raises(InputError, match=r"poses.csv: line 9.timestamp_s: timestamps must be strictly"):
+        ingest(session)

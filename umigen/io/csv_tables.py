@@ -9,13 +9,21 @@ import numpy as np
 
 from schemas.errors import InputError
 
+POSE_COLUMNS = ("timestamp_s", "tx", "ty", "tz", "qx", "qy", "qz", "qw")
+QUATERNION_NORM_TOLERANCE = 1e-3
+
 
 def read_numeric_csv(path: Path, columns: tuple[str, ...]) -> np.ndarray:
     """Rows of ``path`` as a (R, len(columns)) float64 array; the header must be exactly ``columns``.
 
-    Every value must parse as a finite number; a first column named ``timestamp_s`` must be strictly
-    increasing. Errors name the file, the row and the column.
+    Every value must parse as a finite number; a column named ``timestamp_s`` must be strictly
+    increasing. Blank rows are skipped. Errors name the file, the line (as in the file) and the column.
     """
+    return _read_numeric_csv(path, columns)[0]
+
+
+def _read_numeric_csv(path: Path, columns: tuple[str, ...]) -> tuple[np.ndarray, list[int]]:
+    """``read_numeric_csv``'s array and the file line of each of its rows."""
     if not path.is_file():
         raise InputError(path, "<file>", "missing")
     with path.open(newline="") as fh:
@@ -23,24 +31,35 @@ def read_numeric_csv(path: Path, columns: tuple[str, ...]) -> np.ndarray:
     if not rows or tuple(c.strip() for c in rows[0]) != columns:
         got = ",".join(rows[0]) if rows else "<empty file>"
         raise InputError(path, "header", f"expected {','.join(columns)}, got {got}")
-    body = [r for r in rows[1:] if any(c.strip() for c in r)]
+    body = [(line, r) for line, r in enumerate(rows[1:], start=2) if any(c.strip() for c in r)]
     if not body:
         raise InputError(path, "rows", "no data rows")
     out = np.empty((len(body), len(columns)))
-    for i, row in enumerate(body, start=2):
+    for i, (line, row) in enumerate(body):
         if len(row) != len(columns):
-            raise InputError(path, f"line {i}", f"expected {len(columns)} values, got {len(row)}")
+            raise InputError(path, f"line {line}", f"expected {len(columns)} values, got {len(row)}")
         for j, cell in enumerate(row):
             try:
                 value = float(cell)
             except ValueError:
-                raise InputError(path, f"line {i}.{columns[j]}", f"not a number: {cell!r}") from None
+                raise InputError(path, f"line {line}.{columns[j]}", f"not a number: {cell!r}") from None
             if not np.isfinite(value):
-                raise InputError(path, f"line {i}.{columns[j]}", f"not finite: {cell!r}")
-            out[i - 2, j] = value
-    if columns[0] == "timestamp_s":
-        bad = np.flatnonzero(np.diff(out[:, 0]) <= 0)
+                raise InputError(path, f"line {line}.{columns[j]}", f"not finite: {cell!r}")
+            out[i, j] = value
+    if "timestamp_s" in columns:
+        bad = np.flatnonzero(np.diff(out[:, columns.index("timestamp_s")]) <= 0)
         if bad.size:
-            line = int(bad[0]) + 3
+            line = body[int(bad[0]) + 1][0]
             raise InputError(path, f"line {line}.timestamp_s", "timestamps must be strictly increasing")
-    return out
+    return out, [line for line, _ in body]
+
+
+def read_pose_csv(path: Path) -> np.ndarray:
+    """A ``poses.csv`` (``POSE_COLUMNS``) as (R, 8) float64; every quaternion must be unit norm."""
+    table, lines = _read_numeric_csv(path, POSE_COLUMNS)
+    norms = np.linalg.norm(table[:, 4:8], axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE)
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(path, f"line {lines[i]}.qx..qw", f"quaternion norm {norms[i]:.4f} is not 1")
+    return table

@@ -76,8 +76,7 @@ from pydantic import ValidationError
 from schemas.camera import Intrinsics
 from schemas.errors import InputError
 from schemas.session import SessionManifest
-from umigen.io.csv_tables import read_numeric_csv
-from umigen.io.session_folder import POSE_COLUMNS, QUATERNION_NORM_TOLERANCE
+from umigen.io.csv_tables import POSE_COLUMNS, read_pose_csv
 
 STALL_TIMEOUT_S = 30.0  # playback that delivers no frame for this long is treated as a broken file
 PNG_COMPRESS_LEVEL = 1  # ~5x faster than zlib's default (6) on depth images, ~6 % larger files
@@ -472,13 +471,7 @@ def _read_poses(
 
 def _read_poses_csv(path: Path, depth_s: np.ndarray) -> list[list[str]]:
     """Validate a poses.csv given with the bag; its time span must overlap the depth frames'."""
-    table = read_numeric_csv(path, POSE_COLUMNS)
-    norms = np.linalg.norm(table[:, 4:8], axis=1)
-    bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE)
-    if bad.size:
-        raise InputError(
-            path, f"line {int(bad[0]) + 2}.qx..qw", f"quaternion norm {norms[bad[0]]:.4f} is not 1"
-        )
+    table = read_pose_csv(path)
     t = table[:, 0]
     if t[-1] < depth_s[0] or t[0] > depth_s[-1]:
         raise InputError(

@@ -24,11 +24,8 @@ from scipy.spatial.transform import Rotation
 from schemas.calibration import Calibration
 from schemas.errors import InputError
 from schemas.session import SessionManifest
-from umigen.io.csv_tables import read_numeric_csv
+from umigen.io.csv_tables import read_numeric_csv, read_pose_csv
 from umigen.io.yaml_model import read_yaml_model
-
-POSE_COLUMNS = ("timestamp_s", "tx", "ty", "tz", "qx", "qy", "qz", "qw")
-QUATERNION_NORM_TOLERANCE = 1e-3
 
 
 class SessionFiles(BaseModel):
@@ -150,14 +147,9 @@ def read_calibration(path: Path) -> Calibration:
 
 
 def _poses(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    table = read_numeric_csv(path, POSE_COLUMNS)
+    table = read_pose_csv(path)
     quat = table[:, 4:8]
     norms = np.linalg.norm(quat, axis=1)
-    bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE)
-    if bad.size:
-        raise InputError(
-            path, f"line {int(bad[0]) + 2}.qx..qw", f"quaternion norm {norms[bad[0]]:.4f} is not 1"
-        )
     T = np.zeros((len(table), 4, 4))
     T[:, :3, :3] = Rotation.from_quat(quat / norms[:, None]).as_matrix()
     T[:, :3, 3] = table[:, 1:4]
@@ -181,11 +173,6 @@ def read_session(root: Path, calibration: Path | None = None) -> SessionRecordin
     if np.any(ids != np.round(ids)) or np.any(ids < 0) or len(np.unique(ids)) != len(ids):
         raise InputError(frames_path, "frame", "frame numbers must be unique non-negative integers")
     stamps = frames[:, 1]
-    bad = np.flatnonzero(np.diff(stamps) <= 0)
-    if bad.size:
-        raise InputError(
-            frames_path, f"line {int(bad[0]) + 3}.timestamp_s", "timestamps must be strictly increasing"
-        )
     pose_t, T_odom_tracker = _poses(_inside(root, files.poses, "poses"))
     grip = read_numeric_csv(_inside(root, files.gripper, "gripper"), ("timestamp_s", "width_m"))
     cal_path = Path(calibration) if calibration else _inside(root, files.calibration, "calibration")
