@@ -59,7 +59,9 @@ def _feed_path(h: Any, path: Path) -> None:
     if path.is_file():
         _feed_file(h, path)
     elif path.is_dir():
-        for f in sorted(p for p in path.rglob("*") if p.is_file() and not _hidden(p.relative_to(path))):
+        files = sorted(p for p in path.rglob("*") if p.is_file() and not _hidden(p.relative_to(path)))
+        _chunk(h, b"D", str(len(files)).encode())  # so an empty folder still counts as a value
+        for f in files:
             _chunk(h, b"n", f.relative_to(path).as_posix().encode())
             _feed_file(h, f)
     else:
@@ -103,8 +105,8 @@ def _feed(h: Any, value: Any) -> None:
             _feed(h, item)
     elif isinstance(value, dict):
         _chunk(h, b"d", str(len(value)).encode())
-        for key in sorted(value, key=str):
-            _feed(h, str(key))
+        for key in sorted(value, key=lambda k: (type(k).__name__, str(k))):
+            _feed(h, key)  # by type and value: {1: x} and {"1": x} differ
             _feed(h, value[key])
     else:
         raise TypeError(f"no content hash for a {type(value).__name__}: give it a cache_fingerprint()")

@@ -53,6 +53,14 @@ def test_a_folder_hashes_by_its_files_not_its_timestamps_or_dot_files(tmp_path):
     assert fingerprint(tmp_path / "t") != fingerprint(tmp_path / "missing")
 
 
+def test_an_empty_folder_and_a_dict_key_type_are_part_of_the_key(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert fingerprint([empty, 5]) != fingerprint([5, empty])
+    assert fingerprint(empty, "x") != fingerprint("x")
+    assert fingerprint({1: "x"}) != fingerprint({"1": "x"})
+
+
 def test_unhashable_inputs_are_refused_not_pickled():
     with pytest.raises(TypeError, match="no content hash for a object"):
         fingerprint(object())
