@@ -50,9 +50,15 @@ def check_spec(spec_path: Path) -> str:
 
 
 def check_dataset_uri(uri: str, field: str = "--out") -> None:
-    """An output URI that names a local path must not be an existing regular file."""
-    if "://" not in uri and Path(uri).is_file():
-        raise InputError(uri, field, "is a file, expected a dataset folder")
+    """An output URI that names a local path (plain or ``file://``) must not be, or lie under, an
+    existing regular file."""
+    if "://" in uri and not uri.startswith("file://"):
+        return
+    path = Path(uri.removeprefix("file://"))
+    for part in (path, *path.parents):
+        if part.is_file():
+            where = "is a file" if part == path else f"lies under the file {part}"
+            raise InputError(uri, field, f"{where}, expected a dataset folder")
 
 
 def check_tag_free(uri: str, tag: str | None) -> None:

@@ -144,6 +144,10 @@ BAD = {
         ["ingest", "{session}", "{session}", "--out", "{out}"],
         "{session}: session_id: ",
     ),
+    "out-under-a-file": (
+        ["generate", "{root}/t.yaml", "--out", "{root}/t.yaml/ds"],
+        "{root}/t.yaml/ds: --out: lies under the file {root}/t.yaml, expected a dataset folder",
+    ),
     "flag-out-of-range": (
         ["generate", "{root}/t.yaml", "--out", "{out}", "--min-episodes-per-task", "0"],
         "<command line>: --min-episodes-per-task: Input should be greater than or equal to 1",
