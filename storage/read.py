@@ -57,6 +57,7 @@ def open_episodes(ref: DatasetRef | str) -> lance.LanceDataset:
     uri = table_uri(ref.uri, EPISODES)
     if ref.version is None or isinstance(ref.version, str):
         return _dataset(uri, ref.version)
+    _dataset(table_uri(ref.uri, FRAMES), ref.version)  # the frames version must exist
     latest = _dataset(uri, None)
     for v in sorted((info["version"] for info in latest.versions()), reverse=True):
         txn = latest.read_transaction(v)

@@ -215,6 +215,8 @@ def materialise(
     given = hashes or {}
     hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}
     todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
+    if tag and tag.isdigit():
+        raise InputError(uri, "tag", f"{tag!r} is a number: URI@{tag} reads version {tag}, choose a name")
     if not tag and default_tag:
         tag = free_tag(uri, default_tag, moves=bool(todo))
     if tag and (named := tag_conflict(uri, tag, moves=bool(todo))) is not None:

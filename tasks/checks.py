@@ -65,6 +65,8 @@ def check_tag_free(uri: str, tag: str | None) -> None:
     """A ``--tag`` must not already name a version other than the dataset's latest."""
     from storage.write import tag_conflict
 
+    if tag and tag.isdigit():
+        raise InputError(uri, "--tag", f"{tag!r} is a number: URI@{tag} reads version {tag}, choose a name")
     if tag and (named := tag_conflict(uri, tag)) is not None:
         raise InputError(uri, "--tag", f"{tag!r} already names version {named}; choose another tag")
 

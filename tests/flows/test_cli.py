@@ -148,6 +148,14 @@ BAD = {
         ["generate", "{root}/t.yaml", "--out", "{root}/t.yaml/ds"],
         "{root}/t.yaml/ds: --out: lies under the file {root}/t.yaml, expected a dataset folder",
     ),
+    "numeric-tag": (
+        ["generate", "{root}/t.yaml", "--out", "{out}", "--tag", "7"],
+        "{out}: --tag: '7' is a number: URI@7 reads version 7, choose a name",
+    ),
+    "diff-missing-version": (
+        ["data", "diff", "{root}/src", "1", "99"],
+        "{root}/src/frames.lance: version 99: ",
+    ),
     "flag-out-of-range": (
         ["generate", "{root}/t.yaml", "--out", "{out}", "--min-episodes-per-task", "0"],
         "<command line>: --min-episodes-per-task: Input should be greater than or equal to 1",
