@@ -303,12 +303,16 @@ def pipeline(
         from flows.models import EvalParams, PipelineParams, TrainSettings
         from flows.pipeline import pipeline as flow
         from schemas.errors import InputError
-        from tasks.checks import check_sim_choices, check_spec
+        from tasks.checks import check_sim_choices, check_template
 
         if sessions and spec is None:
             raise InputError("<command line>", "--spec", "required with --session")
+        if spec is not None and not sessions:
+            raise InputError(
+                "<command line>", "--spec", "only with --session (example sessions make their own)"
+            )
         if spec is not None:
-            check_spec(spec)
+            check_template(spec)
         if evaluate and not (task and robot):
             raise InputError("<command line>", "--task/--robot", "required with --evaluate")
         if evaluate:
@@ -369,22 +373,26 @@ def serve(
 
         from flows.runtime import configure_prefect
         from schemas.errors import InputError
-        from tasks.checks import check_dataset_uri
+        from storage.location import absolute
+        from tasks.checks import check_calibration, check_cron, check_dataset_uri, check_template
 
         configure_prefect(verbose)
         if not os.environ.get("PREFECT_API_URL"):
             raise InputError(
                 "$PREFECT_API_URL", "<unset>", "serve needs a running Prefect server (prefect server start)"
             )
-        if not spec.is_file():
-            raise InputError(spec, "<file>", "spec not found")
+        check_template(spec)
+        check_calibration(calibration)
+        check_cron(cron)
         check_dataset_uri(recorded, "--recorded")
         check_dataset_uri(out)
         if inbox is not None and not inbox.is_dir():
             raise InputError(inbox, "--inbox", "folder not found")
         from deploy.serve import serve as run
 
-        run(spec, recorded, out, cron or None, inbox, calibration, results, pool)
+        run(
+            spec.resolve(), absolute(recorded), absolute(out), cron or None, inbox, calibration, results, pool
+        )
 
 
 @data_app.command("versions")

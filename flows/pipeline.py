@@ -25,20 +25,17 @@ from flows.models import (
 )
 from flows.runtime import task_runner
 from flows.train_eval import train_eval
+from storage.location import absolute
 from tasks.caching import bind
 from tasks.example import example_spec, make_example_sessions
 from tasks.policy import train_config
 from tasks.specs import spec_for, write_spec
 
 
-def _dataset_uri(uri: str) -> str:
-    return uri if "://" in uri else str(Path(uri).resolve())
-
-
 @flow(name="pipeline", persist_result=False)
 def pipeline(params: PipelineParams) -> PipelineResult:
     work = params.work_dir.resolve()
-    dataset, recorded = _dataset_uri(params.dataset), _dataset_uri(params.recorded_dataset)
+    dataset, recorded = absolute(params.dataset), absolute(params.recorded_dataset)
     if params.sessions is None:
         made = bind(make_example_sessions, params.results)(str(work / "sessions"), params.n_demos)
         sessions = [Path(p) for p in made]

@@ -7,6 +7,7 @@ Object-store credentials and endpoints come from the environment (``AWS_ACCESS_K
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 FRAMES = "frames.lance"
 EPISODES = "episodes.lance"
@@ -14,6 +15,12 @@ EPISODES = "episodes.lance"
 
 def is_remote(uri: str) -> bool:
     return "://" in uri and not uri.startswith("file://")
+
+
+def absolute(uri: str) -> str:
+    """A local dataset path made absolute (a flow or deployment may run from another folder); an
+    object-store URI as given."""
+    return uri if "://" in uri else str(Path(uri).resolve())
 
 
 def table_uri(uri: str, table: str) -> str:

@@ -49,6 +49,34 @@ def check_spec(spec_path: Path) -> str:
     return spec.name
 
 
+def check_template(spec_path: Path) -> None:
+    """A spec template parses (its source is replaced, so it need not exist)."""
+    from umigen.generation.job import read_spec
+
+    read_spec(spec_path)
+
+
+def check_calibration(path: Path | None) -> None:
+    """A given calibration file parses."""
+    if path is not None:
+        from umigen.io.session_folder import read_calibration
+
+        read_calibration(path)
+
+
+def check_cron(cron: str) -> None:
+    """A cron schedule that Prefect accepts ('' for none)."""
+    if not cron:
+        return
+    from prefect.client.schemas.schedules import CronSchedule
+    from pydantic import ValidationError
+
+    try:
+        CronSchedule(cron=cron)
+    except ValidationError as err:
+        raise InputError("<command line>", "--cron", InputError.from_validation("", err).message) from None
+
+
 def check_dataset_uri(uri: str, field: str = "--out") -> None:
     """An output URI that names a local path (plain or ``file://``) must not be, or lie under, an
     existing regular file."""

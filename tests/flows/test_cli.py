@@ -156,6 +156,14 @@ BAD = {
         ["data", "diff", "{root}/src", "1", "99"],
         "{root}/src/frames.lance: version 99: ",
     ),
+    "pipeline-spec-alone": (
+        ["pipeline", "--spec", "{root}/t.yaml", "--work-dir", "{out}"],
+        "<command line>: --spec: only with --session",
+    ),
+    "serve-cron": (
+        ["serve", "{root}/t.yaml", "--recorded", "{root}/src", "--out", "{out}", "--cron", "every day"],
+        "<command line>: --cron: ",
+    ),
     "flag-out-of-range": (
         ["generate", "{root}/t.yaml", "--out", "{out}", "--min-episodes-per-task", "0"],
         "<command line>: --min-episodes-per-task: Input should be greater than or equal to 1",
