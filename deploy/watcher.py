@@ -50,15 +50,16 @@ class Inbox:
 
 def ingest_ready(
     inbox: Inbox, out: str, calibration: Path | None = None, results: Path | None = None, settle: bool = True
-) -> list[CollectResult | InputError]:
-    """Ingest every ready session of ``inbox`` into ``out``, one ``collect`` run each. A session with bad
-    input is reported (its ``InputError`` in the list) and not retried until its files change."""
-    out_list: list[CollectResult | InputError] = []
+) -> list[CollectResult | Exception]:
+    """Ingest every ready session of ``inbox`` into ``out``, one ``collect`` run each. A session that
+    fails (bad input, or any other error: the watcher must outlive one bad session) is reported (its
+    exception in the list) and not retried until its files change."""
+    out_list: list[CollectResult | Exception] = []
     for folder, digest in inbox.ready(settle):
         params = CollectParams(sessions=[folder], out=out, calibration=calibration, results=results)
         try:
             out_list.append(collect(params))
-        except InputError as err:
+        except Exception as err:  # reported by ``watch``; the next session still runs
             out_list.append(err)
         inbox.mark(folder, digest)
     return out_list
@@ -73,4 +74,6 @@ def watch(
         for item in ingest_ready(inbox, out, calibration, results):
             if isinstance(item, InputError):
                 print(f"error: {item}", flush=True)
+            elif isinstance(item, Exception):
+                print(f"error: {type(item).__name__}: {item}", flush=True)
         time.sleep(poll_s)

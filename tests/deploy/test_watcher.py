@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 
+import deploy.watcher
 from deploy.watcher import Inbox, ingest_ready
 from flows.models import CollectResult
 from schemas.errors import InputError
@@ -38,3 +39,16 @@ def test_ready_sessions_are_ingested_and_a_broken_one_is_reported(tmp_path, pref
     assert len(errors) == 1 and "broken/frames.csv: frame:" in str(errors[0])
     assert [r.episode_ids for r in done] == [["umigen-example-seed0-demo0"]]
     assert ingest_ready(Inbox(inbox_dir), str(tmp_path / "recorded"), settle=False) == []
+
+
+def test_a_session_failing_for_another_reason_is_reported_and_the_watcher_goes_on(tmp_path, monkeypatch):
+    (tmp_path / "s1").mkdir()
+    (tmp_path / "s1" / "session.json").write_text("{}")
+
+    def disk_full(params):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(deploy.watcher, "collect", disk_full)
+    (out,) = ingest_ready(Inbox(tmp_path), str(tmp_path / "recorded"), settle=False)
+    assert isinstance(out, OSError) and out.errno == 28
+    assert ingest_ready(Inbox(tmp_path), str(tmp_path / "recorded"), settle=False) == []  # not retried

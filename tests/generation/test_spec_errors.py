@@ -11,7 +11,10 @@ from pydantic import ValidationError
 
 from schemas import InputError
 from schemas.generation import GenerationSpec
+from tasks.specs import write_spec
+from tests.flows.support import toy_sources
 from tests.generation.synthetic import synthetic_episode, synthetic_spec
+from umigen.generation import load_job
 from umigen.generation.annotate import annotation_from_spec
 from umigen.generation.job import read_spec
 from umigen.generation.sources import source_episode
@@ -183,3 +186,12 @@ def test_dims_beyond_the_episode_vectors_are_refused_naming_the_field(field, dim
         ep = dataclasses.replace(ep, agent_pos=ep.agent_pos[:, :7])
     with pytest.raises(InputError, match=f"spec.yaml: {message}"):
         source_episode(ep, synthetic_spec(**{field: dims}), "spec.yaml")
+
+
+def test_a_missing_source_episode_is_named_whole(tmp_path):
+    toy_sources(str(tmp_path / "src"))
+    spec = synthetic_spec(
+        source={"uri": str(tmp_path / "src"), "format": "lance", "episodes": ["toy-0", "nope"]}
+    )
+    with pytest.raises(InputError, match=r"s.yaml: source.episodes: .*no episode 'nope'$"):
+        load_job(write_spec(spec, tmp_path / "s.yaml"))

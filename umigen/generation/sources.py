@@ -77,8 +77,10 @@ def load_sources(spec: GenerationSpec, spec_path: Path | str) -> list[SourceEpis
 
         try:
             eps = read_episodes(uri, spec.source.episodes)
-        except (FileNotFoundError, KeyError) as err:
-            raise InputError(spec_path, "source", str(err).strip("'\"")) from None
+        except FileNotFoundError as err:
+            raise InputError(spec_path, "source.uri", str(err)) from None
+        except KeyError as err:
+            raise InputError(spec_path, "source.episodes", str(err.args[0])) from None
         if spec.episodes is not None:
             if any(not 0 <= i < len(eps) for i in spec.episodes):
                 raise InputError(spec_path, "episodes", f"indices must lie in 0..{len(eps) - 1}")
