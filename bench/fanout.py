@@ -37,11 +37,10 @@ from flows.models import GenerateParams
 from flows.runtime import task_runner
 from storage import materialise
 from tasks.example import example_spec
-from tasks.generate import annotate, generate_branch, inputs_fingerprint
+from tasks.generate import annotate, generate_branch, inputs_fingerprint, load_job
 from tasks.specs import write_spec
 from umigen.calibration import calibrate_session
 from umigen.example import make_example_sessions
-from umigen.generation import load_job
 from umigen.io.session_folder import read_session
 
 

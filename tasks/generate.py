@@ -23,9 +23,11 @@ from pydantic import BaseModel, ConfigDict
 from schemas.annotation import Annotation
 from schemas.episode import Episode
 from schemas.generation import GenerationSpec
+from storage import read_episodes
 from storage.write import content_hash, stored_hashes
 from tasks.caching import cached, code_digest, fingerprint
-from umigen.generation import GenerationJob, load_job
+from umigen import generation
+from umigen.generation import GenerationJob
 from umigen.generation.job import read_spec, spec_hash
 from umigen.generation.sources import resolve_uri
 
@@ -100,6 +102,11 @@ class JobPlan(BaseModel):
             for i, sid in enumerate(self.source_ids)
             for group in groups
         ]
+
+
+def load_job(spec_path: Path | str, spec: GenerationSpec | None = None) -> GenerationJob:
+    """``umigen.generation.load_job``, reading Lance sources with storage."""
+    return generation.load_job(spec_path, spec, read_episodes)
 
 
 def inputs_fingerprint(spec_path: Path) -> str:

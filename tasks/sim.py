@@ -40,7 +40,7 @@ def generate_from(
     user would keep); every generated episode carries its source's ``object_poses`` and ``joint_pos``
     extras, so it replays on its own (``umigen.sim.replay``).
     """
-    from umigen.generation import load_job
+    from tasks.generate import load_job
     from umigen.sim.generation_specs import REPLAY_EXTRAS, generation_spec
 
     dataset = work / "sources"

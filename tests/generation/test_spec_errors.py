@@ -11,6 +11,7 @@ from pydantic import ValidationError
 
 from schemas import InputError
 from schemas.generation import GenerationSpec
+from storage import read_episodes
 from tasks.specs import write_spec
 from tests.flows.support import toy_sources
 from tests.generation.synthetic import synthetic_episode, synthetic_spec
@@ -194,4 +195,4 @@ def test_a_missing_source_episode_is_named_whole(tmp_path):
         source={"uri": str(tmp_path / "src"), "format": "lance", "episodes": ["toy-0", "nope"]}
     )
     with pytest.raises(InputError, match=r"s.yaml: source.episodes: .*no episode 'nope'$"):
-        load_job(write_spec(spec, tmp_path / "s.yaml"))
+        load_job(write_spec(spec, tmp_path / "s.yaml"), read_episodes=read_episodes)

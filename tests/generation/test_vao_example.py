@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from storage import materialise
+from storage import materialise, read_episodes
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.generation import load_job
 from umigen.geometry import invert, pose7_to_matrix, visible_mask
@@ -41,7 +41,7 @@ def generate(dataset, tmp_path, vao: bool):
     }
     path = tmp_path / "spec.yaml"
     path.write_text(yaml.safe_dump(spec))
-    job = load_job(path)
+    job = load_job(path, read_episodes=read_episodes)
     return job.generate(0), ep
 
 

@@ -10,11 +10,10 @@ import pytest
 from schemas.generation import AnnotationSource
 from storage import materialise
 from tasks.checks import check_spec
-from tasks.generate import annotate, generate_branch, inputs_fingerprint, job_of
+from tasks.generate import annotate, generate_branch, inputs_fingerprint, job_of, load_job
 from tasks.specs import write_spec
 from tests.flows.support import PLACEMENTS, SOURCE_IDS, toy_sources, toy_spec
 from tests.generation.synthetic import synthetic_episode
-from umigen.generation import load_job
 from umigen.generation.job import read_spec, write_annotations
 
 

@@ -13,6 +13,7 @@ from schemas.errors import InputError
 from storage import restore_version
 from storage.write import content_hash
 from tasks.example import example_spec
+from tasks.generate import load_job
 from tasks.ingest import IngestOptions, ingest_session
 from tasks.materialise import commit_episodes, dataset_holds, materialise_episodes
 from tasks.optional import UnavailableError
@@ -21,7 +22,6 @@ from tasks.sim import collect_expert
 from tasks.specs import write_spec
 from tests.flows.support import example_sessions
 from umigen.calibration import calibrate_session
-from umigen.generation import load_job
 from umigen.io.session_folder import read_session
 
 OPTIONS = IngestOptions(points=512)

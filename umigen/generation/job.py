@@ -17,7 +17,7 @@ from schemas.episode import Episode
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec
 from umigen.generation.annotate import annotation_from_spec
-from umigen.generation.sources import SourceEpisode, load_sources
+from umigen.generation.sources import ReadEpisodes, SourceEpisode, load_sources
 from umigen.generation.synthesize import generate_variants
 from umigen.generation.variants import Variant, expand_variants
 from umigen.io.yaml_model import read_yaml_model
@@ -62,11 +62,14 @@ def spec_hash(spec: GenerationSpec) -> str:
     return hashlib.sha256(spec.model_dump_json().encode()).hexdigest()[:16]
 
 
-def load_job(spec_path: Path | str, spec: GenerationSpec | None = None) -> GenerationJob:
-    """Parse and check a generation spec and everything it refers to."""
+def load_job(
+    spec_path: Path | str, spec: GenerationSpec | None = None, read_episodes: ReadEpisodes | None = None
+) -> GenerationJob:
+    """Parse and check a generation spec and everything it refers to (a Lance source is read with
+    ``read_episodes``: ``storage.read_episodes``, or ``tasks.generate.load_job`` that passes it)."""
     spec_path = Path(spec_path)
     spec = spec or read_spec(spec_path)
-    sources = load_sources(spec, spec_path)
+    sources = load_sources(spec, spec_path, read_episodes)
     if not sources:
         raise InputError(spec_path, "source", "no source episodes selected")
     annotations = annotate_sources(spec, sources, spec_path)

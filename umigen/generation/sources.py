@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -65,16 +66,24 @@ def resolve_uri(uri: str, spec_path: Path | str) -> str:
     return str(Path(spec_path).parent / uri)
 
 
-def load_sources(spec: GenerationSpec, spec_path: Path | str) -> list[SourceEpisode]:
-    """The spec's source episodes (zarr indices via ``episodes``, Lance ids via ``source.episodes``)."""
+ReadEpisodes = Callable[[str, Sequence[str] | None], list[Episode]]
+"""Episodes of a dataset URI (all, or those ids): ``storage.read_episodes``, given by the caller
+(``umigen`` does not import ``storage``; DESIGN.md's layering)."""
+
+
+def load_sources(
+    spec: GenerationSpec, spec_path: Path | str, read_episodes: ReadEpisodes | None = None
+) -> list[SourceEpisode]:
+    """The spec's source episodes (zarr indices via ``episodes``, Lance ids via ``source.episodes``,
+    read with ``read_episodes``)."""
     uri = resolve_uri(spec.source.uri, spec_path)
     if spec.source.format == "dp3-zarr":
         from umigen.io.dp3_zarr import read_dp3_zarr
 
         eps = read_dp3_zarr(Path(uri), spec.episodes)
     else:
-        from storage import read_episodes
-
+        if read_episodes is None:
+            raise ValueError(f"{spec_path}: a Lance source needs read_episodes (storage.read_episodes)")
         try:
             eps = read_episodes(uri, spec.source.episodes)
         except FileNotFoundError as err:
