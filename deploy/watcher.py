@@ -1,13 +1,16 @@
 """Watch an inbox folder for finished session folders and ingest each once (``collect`` flow, which
 emits ``umigen.session.collected``).
 
-A subfolder with a ``session.json`` is taken as finished when its content hash is the same on two
-polls in a row (a recorder still writing changes it). What was ingested is remembered, by content
-hash, in ``<inbox>/.umigen-ingested.json``; a session whose files change is ingested again.
+A subfolder with a ``session.json`` is taken as finished when its digest (every file's name, size
+and modification time: cheap enough to take for every folder on every poll) is the same on two polls
+in a row (a recorder still writing changes it). What was ingested is remembered, by digest, in
+``<inbox>/.umigen-ingested.json``; a session whose files change is ingested again (the ingest task's
+content-hash cache then skips a session whose bytes did not change).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -15,9 +18,17 @@ from pathlib import Path
 from flows.collect import collect
 from flows.models import CollectParams, CollectResult
 from schemas.errors import InputError
-from tasks.caching import fingerprint
 
 STATE_FILE = ".umigen-ingested.json"
+
+
+def folder_digest(folder: Path) -> str:
+    """Hex digest of the name, size and modification time of every file under ``folder``."""
+    h = hashlib.sha256()
+    for f in sorted(p for p in folder.rglob("*") if p.is_file()):
+        st = f.stat()
+        h.update(f"{f.relative_to(folder).as_posix()}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
+    return h.hexdigest()
 
 
 class Inbox:
@@ -35,7 +46,7 @@ class Inbox:
         """Session folders not ingested yet in their current content (and settled, with ``settle``)."""
         out = []
         for folder in sorted(p for p in self.root.iterdir() if (p / "session.json").is_file()):
-            digest = fingerprint(folder)
+            digest = folder_digest(folder)
             previous, self._last_seen[folder.name] = self._last_seen.get(folder.name), digest
             if self.done.get(folder.name) != digest and (not settle or previous == digest):
                 out.append((folder, digest))

@@ -156,9 +156,10 @@ def train(
     verbose: Verbose = False,
 ) -> None:
     """Train a 3D diffusion policy (umigen.policy) on a dataset version."""
-    from umigen.policy.runtime import reexec_with_malloc_tuning
+    from tasks.optional import require
 
-    reexec_with_malloc_tuning()  # glibc tuned for DP3's activations: 1.3-1.9x faster CPU steps
+    # glibc tuned for DP3's activations: 1.3-1.9x faster CPU steps
+    require("umigen.policy.runtime", "reexec_with_malloc_tuning", "policy")()
     session = Session(verbose)
     with user_errors():
         from flows.models import TrainEvalParams
