@@ -48,7 +48,11 @@ class EpisodeMeta(BaseModel):
     lineage: Lineage = Lineage()
     intrinsics: Intrinsics | None = None
     T_ee_cam: Transform | None = None
-    spec_hash: str | None = None
+    spec_hash: str | None = Field(
+        default=None,
+        description="generated episodes: hash of what of the spec they depend on (their placement, "
+        "their source's boxes and annotation; not the other placements)",
+    )
     success: bool | None = Field(default=None, description="replay or rollout success, when validated")
     placement: dict[str, list[float]] | None = Field(
         default=None, description="object name -> [dx, dy, dz, yaw] applied to the source"

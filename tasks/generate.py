@@ -28,7 +28,7 @@ from storage.write import content_hash, stored_hashes
 from tasks.caching import cached, code_digest, fingerprint
 from umigen import generation
 from umigen.generation import GenerationJob
-from umigen.generation.job import read_spec, spec_hash
+from umigen.generation.job import read_spec, spec_hash, variant_hash
 from umigen.generation.sources import resolve_uri
 
 GENERATION_CODE = ("umigen.generation", "umigen.geometry", "umigen.segmentation", "umigen.io.dp3_zarr")
@@ -59,10 +59,11 @@ class Branch(BaseModel):
         placements and sources' boxes; this source's content, boxes and annotation (from the spec, a
         saved file or automatic); its placements. So adding a source episode to the spec, or editing
         another placement, leaves this branch's key alone."""
-        rest = self.spec.model_dump(mode="json", exclude={"placements", "source", "episodes", "objects"})
-        boxes = [(o.name, o.role, o.boxes(self.n_sources)[self.source_index]) for o in self.spec.objects]
-        mine = [(p, self.spec.placements[p]) for p in self.placement_ids]
-        return fingerprint(rest, boxes, mine, self.source_hash, self.annotation)
+        variants = [
+            variant_hash(self.spec, self.n_sources, self.source_index, p, self.annotation)
+            for p in self.placement_ids
+        ]
+        return fingerprint(self.placement_ids, variants, self.source_hash)
 
 
 class JobPlan(BaseModel):

@@ -129,3 +129,20 @@ def test_editing_a_saved_annotation_file_changes_the_keys_of_annotate_and_of_eve
     n = len(PLACEMENTS)
     assert all(a != b for a, b in zip(keys[:n], new_keys[:n], strict=True))  # source 0: its annotation
     assert keys[n:] == new_keys[n:]  # source 1 keeps its annotation, so its branches keep their keys
+
+
+def test_an_episode_carries_the_hash_of_what_it_depends_on_not_of_the_whole_spec(spec, tmp_path):
+    edited = read_spec(spec).model_copy(
+        update={"placements": [PLACEMENTS[0], PLACEMENTS[1], {"cube": [0.0, 0.0, 0.0]}]}
+    )
+    before, after = load_job(spec), load_job(write_spec(edited, tmp_path / "edited.yaml"), edited)
+    ids = {0: "toy-toy-0-p000-q0", 2: "toy-toy-0-p002-q0"}
+
+    def stamped(job):
+        return {
+            e.meta.episode_id: e.meta.spec_hash for e in job.generate(0) if e.meta.episode_id in ids.values()
+        }
+
+    a, b = stamped(before), stamped(after)
+    assert a[ids[0]] == b[ids[0]]  # placement 0 untouched: the same bytes whatever was cached
+    assert a[ids[2]] != b[ids[2]]  # its own placement edited

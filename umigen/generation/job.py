@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 from pathlib import Path
 
 from pydantic import ValidationError
@@ -43,14 +44,29 @@ class GenerationJob:
         return self.spec.vao.intrinsics or self.sources[i].episode.meta.intrinsics
 
     def generate(self, source_index: int, variants: list[Variant] | None = None) -> list[Episode]:
-        """Generated episodes of one source for ``variants`` (default: all of them)."""
+        """Generated episodes of one source for ``variants`` (default: all of them); each carries the
+        ``variant_hash`` of its source and placement as its ``spec_hash``."""
+        variants = variants if variants is not None else self.variants
+        hashes = {
+            p: variant_hash(self.spec, len(self.sources), source_index, p, self.annotations[source_index])
+            for p in {v.placement_id for v in variants}
+        }
         return generate_variants(
-            self.sources[source_index],
-            self.annotations[source_index],
-            variants if variants is not None else self.variants,
-            self.spec,
-            self.spec_hash,
+            self.sources[source_index], self.annotations[source_index], variants, self.spec, hashes
         )
+
+
+def variant_hash(
+    spec: GenerationSpec, n_sources: int, source_index: int, placement_id: int, annotation: Annotation
+) -> str:
+    """Hash of what one source × placement's episodes depend on in the job: the spec less its other
+    placements, its source list and the other sources' boxes, plus this source's annotation. So an
+    episode's bytes do not change when another placement is edited (nor depend on what was cached)."""
+    rest = spec.model_dump(mode="json", exclude={"placements", "source", "episodes", "objects"})
+    boxes = [(o.name, o.role, o.boxes(n_sources)[source_index]) for o in spec.objects]
+    mine = spec.placements[placement_id]
+    text = json.dumps([rest, boxes, mine, annotation.model_dump(mode="json")], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def read_spec(path: Path) -> GenerationSpec:

@@ -115,9 +115,10 @@ def generate_variants(
     ann: Annotation,
     variants: list[Variant],
     spec: GenerationSpec,
-    spec_hash: str = "",
+    spec_hashes: dict[int, str] | None = None,
 ) -> list[Episode]:
-    """One generated episode per variant of ``src`` (all of the same source episode)."""
+    """One generated episode per variant of ``src`` (all of the same source episode); ``spec_hashes``:
+    placement id → the ``spec_hash`` its episodes carry."""
     ep = src.episode
     intrinsics = spec.vao.intrinsics or ep.meta.intrinsics
     T, N = ep.length, ep.num_points
@@ -171,7 +172,7 @@ def generate_variants(
             ),
             intrinsics=intrinsics or ep.meta.intrinsics,
             T_ee_cam=_ee_cam(spec, ep.meta.T_ee_cam),
-            spec_hash=spec_hash or None,
+            spec_hash=(spec_hashes or {}).get(v.placement_id),
             placement={k: list(val) for k, val in v.offsets.items()},
         )
         out.append(
