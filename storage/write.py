@@ -4,7 +4,8 @@ Rows are keyed by ``(episode_id, frame)`` in ``frames.lance`` and ``episode_id``
 so re-writing the same episodes adds no duplicates. Episodes whose content hash is already stored are
 skipped, so an identical re-run commits nothing new. ``frames.lance`` is committed first and
 ``episodes.lance`` records the frames version it belongs to; a writer killed in between leaves both
-tables at readable versions and the re-run completes the pair. The commit's lineage (flow run id, spec
+tables at readable versions, and the next write rewrites the episodes of the unpaired frames commit
+(whatever content it brings) so the pair is consistent again. The commit's lineage (flow run id, spec
 hash, source hashes, code version, …) is stored as Lance transaction properties of the frames commit.
 """
 
@@ -25,10 +26,12 @@ from schemas.episode import Episode
 from schemas.errors import InputError
 from storage.arrow_codec import EPISODES_SCHEMA, episode_row, frames_table
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
+from storage.read import FRAMES_VERSION_KEY
 
 EPISODE_KEY = "episode_id"
 FRAME_KEYS = [EPISODE_KEY, "frame"]
 LINEAGE_PREFIX = "umigen."
+EPISODES_PROP = f"{LINEAGE_PREFIX}episodes"  # a commit's episode ids (JSON list)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,6 +137,23 @@ def stored_hashes(uri: str) -> dict[str, str]:
     return dict(zip(t["episode_id"].to_pylist(), t["content_hash"].to_pylist(), strict=True))
 
 
+def _trusted_hashes(uri: str) -> dict[str, str]:
+    """``stored_hashes``, less the episodes that a frames commit made after the episodes table's last
+    commit wrote (a writer killed between its two commits): their frames may hold other content than
+    their recorded hash says, so they are written again."""
+    known = stored_hashes(uri)
+    frames, episodes = _open(table_uri(uri, FRAMES)), _open(table_uri(uri, EPISODES))
+    if frames is None or episodes is None:
+        return known
+    txn = episodes.read_transaction(episodes.version)
+    recorded = int(((txn.transaction_properties or {}) if txn else {}).get(FRAMES_VERSION_KEY, 0))
+    for version in range(recorded + 1, frames.version + 1):
+        txn = frames.read_transaction(version)
+        for eid in json.loads(((txn.transaction_properties or {}) if txn else {}).get(EPISODES_PROP, "[]")):
+            known.pop(eid, None)
+    return known
+
+
 def tag_conflict(uri: str, tag: str, moves: bool = False) -> int | None:
     """The version ``tag`` already names in dataset ``uri`` when the next commit may not take it (a
     tag names one version): when that is not the latest version, or any version at all if the commit
@@ -211,7 +231,7 @@ def materialise(
         dup = next(i for i in ids if ids.count(i) > 1)
         raise ValueError(f"episode id {dup!r} appears twice in one materialisation")
     frames_uri, episodes_uri = table_uri(uri, FRAMES), table_uri(uri, EPISODES)
-    known = stored_hashes(uri)
+    known = _trusted_hashes(uri)
     given = hashes or {}
     hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}
     todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
@@ -223,7 +243,7 @@ def materialise(
         raise InputError(uri, "tag", f"{tag!r} already names version {named}; choose another tag")
     props = {f"{LINEAGE_PREFIX}{k}": str(v) for k, v in (lineage or {}).items()}
     props[f"{LINEAGE_PREFIX}flow_run_id"] = flow_run_id or ""
-    props[f"{LINEAGE_PREFIX}episodes"] = json.dumps(sorted(hashes))
+    props[EPISODES_PROP] = json.dumps(sorted(hashes))
     frame_rows = 0
     if todo:
         tables = [frames_table(e) for e in todo]
@@ -232,7 +252,7 @@ def materialise(
         frame_rows = frames.num_rows
         fds = _merge(frames_uri, frames, FRAME_KEYS, props)
         rows = [episode_row(e, flow_run_id, fds.version, hashes[e.meta.episode_id]) for e in todo]
-        eds_props = props | {f"{LINEAGE_PREFIX}frames_version": str(fds.version)}
+        eds_props = props | {FRAMES_VERSION_KEY: str(fds.version)}
         eds = _merge(
             episodes_uri, pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA), [EPISODE_KEY], eds_props
         )

@@ -18,7 +18,8 @@ from storage import (
     read_episodes,
     restore_version,
 )
-from storage.write import tag_conflict
+from storage.arrow_codec import frames_table
+from storage.write import EPISODES_PROP, FRAME_KEYS, _merge, tag_conflict
 
 
 def make_episode(eid: str, T: int = 5, N: int = 16, seed: int = 0, **lineage) -> Episode:
@@ -169,6 +170,18 @@ def test_episodes_of_another_layout_are_refused_before_anything_is_written(tmp_p
     with pytest.raises(InputError, match="labels: episode 'c' holds a column the dataset lacks"):
         materialise(uri, [plain])
     assert list_episode_ids(uri) == ["a"] and len(list_versions(uri)) == 1
+
+
+def test_a_writer_killed_between_its_two_commits_is_repaired_by_the_next_write(tmp_path):
+    uri = str(tmp_path)
+    before = make_episode("a")
+    materialise(uri, [before])
+    killed = make_episode("a", seed=9)  # its frames committed, its episodes commit never happened
+    _merge(f"{uri}/frames.lance", frames_table(killed), FRAME_KEYS, {EPISODES_PROP: '["a"]'})
+    r = materialise(uri, [before])  # the re-run of the previous content
+    assert r.episodes_written == 1
+    np.testing.assert_array_equal(read_episode(uri, "a").point_cloud, before.point_cloud)
+    assert materialise(uri, [before]).episodes_written == 0  # consistent again: nothing more to write
 
 
 def test_duplicate_ids_in_one_call_are_refused(tmp_path):
