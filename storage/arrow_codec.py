@@ -1,11 +1,15 @@
 """Episode ⇄ Arrow tables in the column contract of DESIGN.md §6.
 
 Per-frame arrays become columns of ``frames.lance``; ``Episode.extras`` arrays of shape (T, ...) become
-extra fixed-size-list columns named by their key. The episode's metadata becomes one row of
-``episodes.lance`` (its full ``EpisodeMeta`` JSON kept in ``meta_json``).
+extra fixed-size-list columns named by their key, of the array's own number type, with the per-frame
+shape in the field's metadata (``umigen.shape``), so they read back with their dtype and shape. The
+episode's metadata becomes one row of ``episodes.lance`` (its full ``EpisodeMeta`` JSON in
+``meta_json``).
 """
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pyarrow as pa
@@ -14,6 +18,8 @@ from schemas.episode import Episode, EpisodeMeta
 
 LINEAGE_COLUMNS = ("source_episode_id", "placement_id", "perturbation_id", "generated", "vao")
 OPTIONAL_FIXED = ("point_cloud_cam", "ee_pose", "cam_pose")
+EXTRA_SHAPE = b"umigen.shape"
+"""Field metadata of an extras column: the JSON per-frame shape of its array."""
 
 
 def _fixed(array: np.ndarray | None, T: int, width: int) -> pa.Array:
@@ -58,13 +64,22 @@ def frames_table(episode: Episode) -> pa.Table:
         "generated": pa.array([lin.generated] * T, pa.bool_()),
         "vao": pa.array([lin.vao] * T, pa.bool_()),
     }
+    shapes: dict[str, bytes] = {}
     for key, value in sorted(episode.extras.items()):
         if key in cols:
             raise ValueError(f"Episode.extras[{key!r}] would overwrite a contract column")
         if value.shape[0] != T:
             raise ValueError(f"Episode.extras[{key!r}] has {value.shape[0]} frames, expected {T}")
-        cols[key] = _fixed(value, T, int(np.prod(value.shape[1:])))
-    return pa.table(cols)
+        if value.dtype.kind not in "biuf":
+            raise ValueError(f"Episode.extras[{key!r}] holds {value.dtype}: only numbers are stored")
+        flat = pa.array(np.ascontiguousarray(value).reshape(-1))
+        cols[key] = pa.FixedSizeListArray.from_arrays(flat, int(np.prod(value.shape[1:])))
+        shapes[key] = json.dumps(list(value.shape[1:])).encode()
+    schema = pa.schema(
+        pa.field(k, c.type, metadata={EXTRA_SHAPE: shapes[k]} if k in shapes else None)
+        for k, c in cols.items()
+    )
+    return pa.table(cols, schema=schema)
 
 
 def episode_row(episode: Episode, flow_run_id: str | None, frames_version: int, content_hash: str) -> dict:
@@ -127,6 +142,21 @@ def _unragged(column: pa.ChunkedArray) -> np.ndarray:
     return flat.reshape(len(arr), -1)
 
 
+def _extra(frames: pa.Table, name: str, N: int) -> np.ndarray | None:
+    """An extras column as (T, *shape) of its stored number type; one written before shapes were
+    recorded comes back as (T, N, 6) float32 when it is N points wide, else (T, width)."""
+    column, field = frames[name], frames.schema.field(name)
+    if column.null_count == len(column):
+        return None
+    T = len(column)
+    if field.metadata and EXTRA_SHAPE in field.metadata:
+        flat = column.combine_chunks().flatten().to_numpy(zero_copy_only=False)
+        return flat.reshape(T, *json.loads(field.metadata[EXTRA_SHAPE]))
+    width = field.type.list_size
+    value = _unfixed(column, (width,))
+    return value.reshape(T, -1, 6) if width % 6 == 0 and width // 6 == N else value
+
+
 def episode_from_tables(meta_json: str, frames: pa.Table) -> Episode:
     """Rebuild an Episode from its ``meta_json`` and its frame rows (any order)."""
     meta = EpisodeMeta.model_validate_json(meta_json)
@@ -137,11 +167,8 @@ def episode_from_tables(meta_json: str, frames: pa.Table) -> Episode:
     contract |= {"point_cloud", *OPTIONAL_FIXED, *LINEAGE_COLUMNS}
     extras = {}
     for name in frames.column_names:
-        if name not in contract:
-            width = frames.schema.field(name).type.list_size
-            value = _unfixed(frames[name], (width,))
-            if value is not None:
-                extras[name] = value.reshape(T, -1, 6) if width % 6 == 0 and width // 6 == N else value
+        if name not in contract and (value := _extra(frames, name, N)) is not None:
+            extras[name] = value
     gripper, stamps = frames["gripper"], frames["timestamp_s"]
     return Episode(
         meta=meta,

@@ -24,7 +24,7 @@ from lance.fragment import write_fragments
 
 from schemas.episode import Episode
 from schemas.errors import InputError
-from storage.arrow_codec import EPISODES_SCHEMA, episode_row, frames_table
+from storage.arrow_codec import EPISODES_SCHEMA, EXTRA_SHAPE, episode_row, frames_table
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
 from storage.read import FRAMES_VERSION_KEY
 
@@ -186,22 +186,28 @@ def _check_columns(
 ) -> None:
     """Refuse, before anything is written, frame columns whose types differ between the episodes
     (e.g. clouds of different point counts) or from the dataset's, and columns the dataset lacks."""
-    seen: dict[str, tuple[pa.DataType, str]] = {}
+    seen: dict[str, tuple[pa.Field, str]] = {}
     schema = stored.schema if stored is not None else None
     for episode, table in zip(episodes, tables, strict=True):
         eid = episode.meta.episode_id
         for field in table.schema:
-            first, first_id = seen.setdefault(field.name, (field.type, eid))
-            if field.type != first:
-                what = f"episode {eid!r} holds {field.type}, episode {first_id!r} {first}"
+            first, first_id = seen.setdefault(field.name, (field, eid))
+            if not field.equals(first, check_metadata=True):
+                what = f"episode {eid!r} holds {_layout(field)}, episode {first_id!r} {_layout(first)}"
                 raise InputError(uri, field.name, f"{what}: one dataset holds one layout")
             if schema is None:
                 continue
             if field.name not in schema.names:
                 raise InputError(uri, field.name, f"episode {eid!r} holds a column the dataset lacks")
-            if schema.field(field.name).type != field.type:
-                what = f"episode {eid!r} holds {field.type}, the dataset {schema.field(field.name).type}"
+            stored = schema.field(field.name)
+            if stored.type != field.type or (field.metadata and stored.metadata != field.metadata):
+                what = f"episode {eid!r} holds {_layout(field)}, the dataset {_layout(stored)}"
                 raise InputError(uri, field.name, what)
+
+
+def _layout(field: pa.Field) -> str:
+    shape = (field.metadata or {}).get(EXTRA_SHAPE)
+    return f"{field.type}" + (f" of shape {shape.decode()}" if shape else "")
 
 
 def materialise(

@@ -184,6 +184,24 @@ def test_a_writer_killed_between_its_two_commits_is_repaired_by_the_next_write(t
     assert materialise(uri, [before]).episodes_written == 0  # consistent again: nothing more to write
 
 
+def test_extras_read_back_with_their_dtype_and_shape(tmp_path):
+    ep = make_episode("a")
+    ep.extras["object_poses"] = np.random.default_rng(1).normal(size=(5, 2, 7))  # float64 (T, K, 7)
+    ep.extras["labels"] = np.arange(5 * 16).reshape(5, 16).astype(np.int32)
+    materialise(str(tmp_path), [ep])
+    back = read_episode(str(tmp_path), "a")
+    for name, value in ep.extras.items():
+        assert back.extras[name].dtype == value.dtype and back.extras[name].shape == value.shape, name
+        np.testing.assert_array_equal(back.extras[name], value)
+    assert materialise(str(tmp_path), [back]).episodes_written == 0  # the same content hash
+    other = make_episode("b", seed=1)
+    other.extras.update(ep.extras, object_poses=np.zeros((5, 7, 2)))  # same width, other shape
+    with pytest.raises(
+        InputError, match=r"object_poses: episode 'b' holds .* of shape \[7, 2\], the dataset"
+    ):
+        materialise(str(tmp_path), [other])
+
+
 def test_duplicate_ids_in_one_call_are_refused(tmp_path):
     with pytest.raises(ValueError, match="appears twice"):
         materialise(str(tmp_path), [make_episode("a"), make_episode("a", seed=1)])
