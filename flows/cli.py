@@ -117,7 +117,7 @@ def generate(
 
         check_dataset_uri(out)
         check_tag_free(out, tag)
-        check_distinct(specs, [check_spec(s) for s in specs], "name")
+        check_distinct(specs, [check_spec(s) for s in specs], "name")  # name + source name the ids
         from flows.generate import generate as generate_flow
         from flows.models import GenerateParams
 
@@ -391,9 +391,9 @@ def serve(
             raise InputError(inbox, "--inbox", "folder not found")
         from deploy.serve import serve as run
 
-        run(
-            spec.resolve(), absolute(recorded), absolute(out), cron or None, inbox, calibration, results, pool
-        )
+        recorded, out = absolute(recorded), absolute(out)
+        results = results.resolve() if results else None
+        run(spec.resolve(), recorded, out, cron or None, inbox, calibration, results, pool)
 
 
 @data_app.command("versions")

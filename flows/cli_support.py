@@ -18,6 +18,8 @@ from schemas.errors import InputError
 from tasks.optional import UnavailableError
 
 EXIT_INPUT, EXIT_UNAVAILABLE = 2, 3
+FLAGS = {"n": "--episodes"}
+"""Parameter fields whose flag is not ``--<field with dashes>``."""
 _RUST_LOCATION = re.compile(r",? /\S+\.rs:\d+:\d+")
 
 
@@ -58,8 +60,8 @@ def flag_error(err: Any) -> InputError:
     if not err.title.endswith(("Params", "Settings", "Config")):
         return InputError.from_validation(f"<{err.title}>", err)
     line = InputError.from_validation("<command line>", err)
-    flag, _, rest = line.field.partition(".")
-    flag = "--" + flag.replace("_", "-") + (f".{rest}" if rest else "")
+    field, _, rest = line.field.partition(".")
+    flag = FLAGS.get(field, "--" + field.replace("_", "-")) + (f".{rest}" if rest else "")
     return InputError("<command line>", flag, line.message)
 
 

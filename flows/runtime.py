@@ -95,14 +95,15 @@ class ServerProcess:
         raise RuntimeError(f"the Prefect server did not answer within {timeout_s:.0f} s")
 
     def stop(self) -> None:
-        if self.process.poll() is None:
+        """End the group (its leader may be gone while a child it started still runs)."""
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.process.pid, signal.SIGTERM)
+        try:
+            self.process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
             with contextlib.suppress(ProcessLookupError):
-                os.killpg(self.process.pid, signal.SIGTERM)
-            try:
-                self.process.wait(timeout=30)
-            except subprocess.TimeoutExpired:
                 os.killpg(self.process.pid, signal.SIGKILL)
-                self.process.wait()
+            self.process.wait()
 
 
 def temporary_server() -> ServerProcess:

@@ -15,6 +15,7 @@ import numpy as np
 import pyarrow as pa
 
 from schemas.episode import Episode, EpisodeMeta
+from schemas.errors import InputError
 
 LINEAGE_COLUMNS = ("source_episode_id", "placement_id", "perturbation_id", "generated", "vao")
 OPTIONAL_FIXED = ("point_cloud_cam", "ee_pose", "cam_pose")
@@ -71,7 +72,9 @@ def frames_table(episode: Episode) -> pa.Table:
         if value.shape[0] != T:
             raise ValueError(f"Episode.extras[{key!r}] has {value.shape[0]} frames, expected {T}")
         if value.dtype.kind not in "biuf":
-            raise ValueError(f"Episode.extras[{key!r}] holds {value.dtype}: only numbers are stored")
+            raise InputError(
+                episode.meta.episode_id, f"extras.{key}", f"holds {value.dtype}: only numbers are stored"
+            )
         flat = pa.array(np.ascontiguousarray(value).reshape(-1))
         cols[key] = pa.FixedSizeListArray.from_arrays(flat, int(np.prod(value.shape[1:])))
         shapes[key] = json.dumps(list(value.shape[1:])).encode()

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import lance
 import numpy as np
@@ -34,6 +34,11 @@ class DatasetRef:
 
     def __str__(self) -> str:
         return self.uri if self.version is None else f"{self.uri}@{self.version}"
+
+
+def sql_strings(values: Iterable[str]) -> str:
+    """``'a', 'b'``: string literals for a Lance SQL filter, quotes escaped."""
+    return ", ".join("'" + v.replace("'", "''") + "'" for v in values)
 
 
 def _dataset(uri: str, version: int | str | None) -> lance.LanceDataset:
@@ -83,8 +88,7 @@ def read_episodes(ref: DatasetRef | str, episode_ids: Sequence[str] | None = Non
     if not wanted:
         return []
     frames = open_frames(ref)
-    quoted = ", ".join("'" + i.replace("'", "''") + "'" for i in wanted)
-    table = frames.to_table(filter=f"episode_id IN ({quoted})").sort_by("episode_id")
+    table = frames.to_table(filter=f"episode_id IN ({sql_strings(wanted)})").sort_by("episode_id")
     ids = table["episode_id"].to_numpy(zero_copy_only=False)
     bounds = np.flatnonzero(ids[1:] != ids[:-1]) + 1
     starts = np.concatenate([[0], bounds])

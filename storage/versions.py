@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from datetime import datetime
 
 import lance
 
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
 from storage.read import FRAMES_VERSION_KEY, DatasetRef, _dataset, open_episodes
-from storage.write import LINEAGE_PREFIX
+from storage.write import EPISODES_PROP, LINEAGE_PREFIX
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,6 +85,10 @@ def diff_versions(uri: str, a: int | str, b: int | str) -> VersionDiff:
     )
 
 
+def _episode_ids(episodes: lance.LanceDataset) -> set[str]:
+    return set(episodes.to_table(columns=["episode_id"])["episode_id"].to_pylist())
+
+
 def _restore(uri: str, version: int, props: dict[str, str]) -> lance.LanceDataset:
     """Commit a Restore of ``version`` on the table at ``uri``, with transaction properties."""
     latest = _dataset(uri, None)
@@ -103,7 +108,11 @@ def restore_version(uri: str, version: int | str) -> int:
     episodes = open_episodes(DatasetRef(uri, version))
     frames = _dataset(table_uri(uri, FRAMES), version)
     lineage = {f"{LINEAGE_PREFIX}flow": "restore", f"{LINEAGE_PREFIX}restored_version": str(frames.version)}
-    restored = _restore(table_uri(uri, FRAMES), frames.version, lineage)
+    # the episodes whose frames change: if the episodes restore never happens, they are rewritten
+    touched = _episode_ids(episodes) | _episode_ids(open_episodes(DatasetRef(uri)))
+    restored = _restore(
+        table_uri(uri, FRAMES), frames.version, lineage | {EPISODES_PROP: json.dumps(sorted(touched))}
+    )
     _restore(
         table_uri(uri, EPISODES), episodes.version, lineage | {FRAMES_VERSION_KEY: str(restored.version)}
     )

@@ -15,7 +15,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import lance
 import numpy as np
@@ -26,12 +26,13 @@ from schemas.episode import Episode
 from schemas.errors import InputError
 from storage.arrow_codec import EPISODES_SCHEMA, EXTRA_SHAPE, episode_row, frames_table
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
-from storage.read import FRAMES_VERSION_KEY
+from storage.read import FRAMES_VERSION_KEY, sql_strings
 
 EPISODE_KEY = "episode_id"
 FRAME_KEYS = [EPISODE_KEY, "frame"]
 LINEAGE_PREFIX = "umigen."
 EPISODES_PROP = f"{LINEAGE_PREFIX}episodes"  # a commit's episode ids (JSON list)
+UNPAIRED_PROP = f"{LINEAGE_PREFIX}unpaired"  # ids still to rewrite after a killed writer (JSON list)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,15 +88,11 @@ def _create(uri: str, table: pa.Table, props: dict[str, str]) -> lance.LanceData
         return None
 
 
-def _sql_strings(values: Iterable[str]) -> str:
-    return ", ".join("'" + v.replace("'", "''") + "'" for v in values)
-
-
 def _rewritten_shorter(ds: lance.LanceDataset, frames: pa.Table) -> list[str]:
     """Episodes of ``frames`` of which ``ds`` holds frames past the new last one."""
     new_ends = frames.group_by(EPISODE_KEY).aggregate([("frame", "max")])
     ids = new_ends[EPISODE_KEY].to_pylist()
-    stored = ds.to_table(columns=FRAME_KEYS, filter=f"{EPISODE_KEY} IN ({_sql_strings(ids)})")
+    stored = ds.to_table(columns=FRAME_KEYS, filter=f"{EPISODE_KEY} IN ({sql_strings(ids)})")
     stored_ends = stored.group_by(EPISODE_KEY).aggregate([("frame", "max")])
     new_end = dict(zip(ids, new_ends["frame_max"].to_pylist(), strict=True))
     return [
@@ -122,7 +119,7 @@ def _merge(uri: str, table: pa.Table, keys: list[str], props: dict[str, str]) ->
         assert ds is not None
     builder = ds.merge_insert(keys).when_matched_update_all().when_not_matched_insert_all()
     if keys == FRAME_KEYS and (shorter := _rewritten_shorter(ds, table)):
-        builder = builder.when_not_matched_by_source_delete(f"{EPISODE_KEY} IN ({_sql_strings(shorter)})")
+        builder = builder.when_not_matched_by_source_delete(f"{EPISODE_KEY} IN ({sql_strings(shorter)})")
     txn, _ = builder.execute_uncommitted(table)
     txn = dataclasses.replace(txn, transaction_properties={**(txn.transaction_properties or {}), **props})
     return lance.LanceDataset.commit(uri, txn, read_version=txn.read_version, storage_options=opts)
@@ -137,21 +134,23 @@ def stored_hashes(uri: str) -> dict[str, str]:
     return dict(zip(t["episode_id"].to_pylist(), t["content_hash"].to_pylist(), strict=True))
 
 
-def _trusted_hashes(uri: str) -> dict[str, str]:
-    """``stored_hashes``, less the episodes that a frames commit made after the episodes table's last
-    commit wrote (a writer killed between its two commits): their frames may hold other content than
-    their recorded hash says, so they are written again."""
-    known = stored_hashes(uri)
+def _properties(ds: lance.LanceDataset, version: int) -> dict[str, str]:
+    txn = ds.read_transaction(version)
+    return (txn.transaction_properties or {}) if txn else {}
+
+
+def _untrusted(uri: str) -> set[str]:
+    """Episodes whose frames may hold other content than their stored hash says: those a frames commit
+    made after the episodes table's last commit wrote (a writer killed between its two commits), and
+    those the last episodes commit carried forward as such (``UNPAIRED_PROP``) until rewritten."""
     frames, episodes = _open(table_uri(uri, FRAMES)), _open(table_uri(uri, EPISODES))
     if frames is None or episodes is None:
-        return known
-    txn = episodes.read_transaction(episodes.version)
-    recorded = int(((txn.transaction_properties or {}) if txn else {}).get(FRAMES_VERSION_KEY, 0))
-    for version in range(recorded + 1, frames.version + 1):
-        txn = frames.read_transaction(version)
-        for eid in json.loads(((txn.transaction_properties or {}) if txn else {}).get(EPISODES_PROP, "[]")):
-            known.pop(eid, None)
-    return known
+        return set()
+    last = _properties(episodes, episodes.version)
+    out = set(json.loads(last.get(UNPAIRED_PROP, "[]")))
+    for version in range(int(last.get(FRAMES_VERSION_KEY, 0)) + 1, frames.version + 1):
+        out |= set(json.loads(_properties(frames, version).get(EPISODES_PROP, "[]")))
+    return out
 
 
 def tag_conflict(uri: str, tag: str, moves: bool = False) -> int | None:
@@ -164,6 +163,12 @@ def tag_conflict(uri: str, tag: str, moves: bool = False) -> int | None:
     if existing is None or (existing["version"] == ds.latest_version and not moves):
         return None
     return int(existing["version"])
+
+
+def refuse_numeric_tag(uri: str, tag: str | None, field: str = "tag") -> None:
+    """A tag may not be a number: ``URI@7`` reads version 7."""
+    if tag and tag.isdigit():
+        raise InputError(uri, field, f"{tag!r} is a number: URI@{tag} reads version {tag}, choose a name")
 
 
 def free_tag(uri: str, tag: str, moves: bool = False) -> str:
@@ -199,10 +204,24 @@ def _check_columns(
                 continue
             if field.name not in schema.names:
                 raise InputError(uri, field.name, f"episode {eid!r} holds a column the dataset lacks")
-            stored = schema.field(field.name)
-            if stored.type != field.type or (field.metadata and stored.metadata != field.metadata):
-                what = f"episode {eid!r} holds {_layout(field)}, the dataset {_layout(stored)}"
+            kept = schema.field(field.name)
+            if kept.type != field.type or (field.metadata and kept.metadata != field.metadata):
+                what = f"episode {eid!r} holds {_layout(field)}, the dataset {_layout(kept)}"
                 raise InputError(uri, field.name, what)
+
+
+def _as_legacy_extras(table: pa.Table, stored: lance.LanceDataset | None) -> pa.Table:
+    """``table`` with each extras column that a dataset written before extras kept their shape holds
+    as a plain float32 column (no ``umigen.shape``) cast to that column, when it is as wide."""
+    if stored is None:
+        return table
+    for i, field in enumerate(table.schema):
+        if not field.metadata or EXTRA_SHAPE not in field.metadata or field.name not in stored.schema.names:
+            continue
+        old = stored.schema.field(field.name)
+        if not old.metadata and old.type.list_size == field.type.list_size:
+            table = table.set_column(i, old, table.column(i).cast(old.type))
+    return table
 
 
 def _layout(field: pa.Field) -> str:
@@ -226,7 +245,8 @@ def materialise(
         uri: dataset folder or object-store prefix.
         episodes: episodes to add or update (ids unique within the call).
         tag: a readable name for the resulting version (applied to both tables); refused before
-            anything is written (``InputError``) when it already names another version.
+            anything is written (``InputError``) when it already names an older version, or names the
+            latest one and this call writes something (a tag names one version), or is a number.
         default_tag: without ``tag``: this tag, or with ``.2``, ``.3``… the first one still free.
         lineage: string key/values stored with the commit (spec hash, source hashes, code version…).
         flow_run_id: the Prefect flow run that produced them, kept per episode and per commit.
@@ -237,12 +257,12 @@ def materialise(
         dup = next(i for i in ids if ids.count(i) > 1)
         raise ValueError(f"episode id {dup!r} appears twice in one materialisation")
     frames_uri, episodes_uri = table_uri(uri, FRAMES), table_uri(uri, EPISODES)
-    known = _trusted_hashes(uri)
+    untrusted = _untrusted(uri)
+    known = {eid: h for eid, h in stored_hashes(uri).items() if eid not in untrusted}
     given = hashes or {}
     hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}
     todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
-    if tag and tag.isdigit():
-        raise InputError(uri, "tag", f"{tag!r} is a number: URI@{tag} reads version {tag}, choose a name")
+    refuse_numeric_tag(uri, tag)
     if not tag and default_tag:
         tag = free_tag(uri, default_tag, moves=bool(todo))
     if tag and (named := tag_conflict(uri, tag, moves=bool(todo))) is not None:
@@ -252,13 +272,16 @@ def materialise(
     props[EPISODES_PROP] = json.dumps(sorted(hashes))
     frame_rows = 0
     if todo:
-        tables = [frames_table(e) for e in todo]
-        _check_columns(uri, todo, tables, _open(frames_uri))
+        stored = _open(frames_uri)
+        tables = [_as_legacy_extras(frames_table(e), stored) for e in todo]
+        _check_columns(uri, todo, tables, stored)
         frames = pa.concat_tables(tables, promote_options="default")
         frame_rows = frames.num_rows
         fds = _merge(frames_uri, frames, FRAME_KEYS, props)
         rows = [episode_row(e, flow_run_id, fds.version, hashes[e.meta.episode_id]) for e in todo]
         eds_props = props | {FRAMES_VERSION_KEY: str(fds.version)}
+        if unpaired := untrusted - {e.meta.episode_id for e in todo}:
+            eds_props[UNPAIRED_PROP] = json.dumps(sorted(unpaired))
         eds = _merge(
             episodes_uri, pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA), [EPISODE_KEY], eds_props
         )

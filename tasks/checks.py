@@ -26,12 +26,12 @@ def check_distinct(paths: list[Path], names: list[str], what: str) -> None:
     for i, name in enumerate(names):
         if name in names[:i]:
             first = paths[names.index(name)]
-            raise InputError(paths[i], what, f"{name!r} again (also {first}): give each only once")
+            raise InputError(paths[i], what, f"{name} again (also {first}): give each only once")
 
 
 def check_spec(spec_path: Path) -> str:
     """The spec parses and its source exists (a relative path is taken from the spec's folder);
-    returns its name."""
+    returns what names its episodes: its name, source and source episodes."""
     from storage.read import open_episodes
     from umigen.generation.job import read_spec
     from umigen.generation.sources import resolve_uri
@@ -41,12 +41,12 @@ def check_spec(spec_path: Path) -> str:
     if spec.source.format == "dp3-zarr":
         if not Path(uri).exists():
             raise InputError(spec_path, "source.uri", f"{uri}: zarr not found")
-        return spec.name
+        return f"{spec.name} of {uri} {spec.episodes or 'all'}"
     try:
         open_episodes(uri)
     except FileNotFoundError as err:
         raise InputError(spec_path, "source.uri", f"no dataset ({err})") from None
-    return spec.name
+    return f"{spec.name} of {uri} {spec.source.episodes or 'all'}"
 
 
 def check_template(spec_path: Path) -> None:
@@ -91,10 +91,9 @@ def check_dataset_uri(uri: str, field: str = "--out") -> None:
 
 def check_tag_free(uri: str, tag: str | None) -> None:
     """A ``--tag`` must not already name a version other than the dataset's latest."""
-    from storage.write import tag_conflict
+    from storage.write import refuse_numeric_tag, tag_conflict
 
-    if tag and tag.isdigit():
-        raise InputError(uri, "--tag", f"{tag!r} is a number: URI@{tag} reads version {tag}, choose a name")
+    refuse_numeric_tag(uri, tag, "--tag")
     if tag and (named := tag_conflict(uri, tag)) is not None:
         raise InputError(uri, "--tag", f"{tag!r} already names version {named}; choose another tag")
 

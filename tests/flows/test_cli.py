@@ -138,7 +138,7 @@ BAD = {
     ),
     "spec-twice": (
         ["generate", "{root}/t.yaml", "{root}/t.yaml", "--out", "{out}"],
-        "{root}/t.yaml: name: 'toy' again (also {root}/t.yaml): give each only once",
+        "{root}/t.yaml: name: toy of {root}/src ['toy-0', 'toy-1'] again (also {root}/t.yaml)",
     ),
     "session-twice": (
         ["ingest", "{session}", "{session}", "--out", "{out}"],
@@ -163,6 +163,10 @@ BAD = {
     "serve-cron": (
         ["serve", "{root}/t.yaml", "--recorded", "{root}/src", "--out", "{out}", "--cron", "every day"],
         "<command line>: --cron: ",
+    ),
+    "sim-episodes": (
+        ["sim", "collect", "--task", "Lift", "--robot", "Panda", "-n", "0", "--out", "{out}"],
+        "<command line>: --episodes: ",
     ),
     "flag-out-of-range": (
         ["generate", "{root}/t.yaml", "--out", "{out}", "--min-episodes-per-task", "0"],

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import lance
 import numpy as np
+import pyarrow as pa
 import pytest
 
 from schemas import Episode, EpisodeMeta, InputError, Lineage
@@ -19,7 +21,7 @@ from storage import (
     restore_version,
 )
 from storage.arrow_codec import frames_table
-from storage.write import EPISODES_PROP, FRAME_KEYS, _merge, tag_conflict
+from storage.write import EPISODES_PROP, FRAME_KEYS, _as_legacy_extras, _merge, tag_conflict
 
 
 def make_episode(eid: str, T: int = 5, N: int = 16, seed: int = 0, **lineage) -> Episode:
@@ -106,7 +108,8 @@ def test_restoring_an_old_version_makes_it_latest(tmp_path):
     assert list_episode_ids(uri) == ["a"]
     assert [e.meta.episode_id for e in read_episodes(uri)] == ["a"]
     assert [e.meta.episode_id for e in read_episodes(f"{uri}@{restored}")] == ["a"]  # by its new number
-    assert list_versions(uri)[-1].lineage == {"flow": "restore", "restored_version": "1"}
+    lineage = list_versions(uri)[-1].lineage
+    assert lineage["flow"] == "restore" and lineage["restored_version"] == "1"
 
 
 def test_a_tag_cannot_be_moved_to_another_version_and_nothing_is_written(tmp_path):
@@ -178,6 +181,7 @@ def test_a_writer_killed_between_its_two_commits_is_repaired_by_the_next_write(t
     materialise(uri, [before])
     killed = make_episode("a", seed=9)  # its frames committed, its episodes commit never happened
     _merge(f"{uri}/frames.lance", frames_table(killed), FRAME_KEYS, {EPISODES_PROP: '["a"]'})
+    materialise(uri, [make_episode("z", seed=3)])  # an unrelated write first: "a" stays suspect
     r = materialise(uri, [before])  # the re-run of the previous content
     assert r.episodes_written == 1
     np.testing.assert_array_equal(read_episode(uri, "a").point_cloud, before.point_cloud)
@@ -200,6 +204,24 @@ def test_extras_read_back_with_their_dtype_and_shape(tmp_path):
         InputError, match=r"object_poses: episode 'b' holds .* of shape \[7, 2\], the dataset"
     ):
         materialise(str(tmp_path), [other])
+
+
+def test_an_extra_is_cast_to_its_column_in_a_dataset_written_before_extras_kept_shapes(tmp_path):
+    legacy = pa.table(
+        {
+            "k": pa.array([0], pa.int32()),
+            "object_poses": pa.FixedSizeListArray.from_arrays(pa.array(np.zeros(14, np.float32)), 14),
+        }
+    )
+    ep = make_episode("a")
+    ep.extras["object_poses"] = np.ones((5, 2, 7))
+    table = frames_table(ep)
+    stored = lance.write_dataset(legacy, str(tmp_path / "old.lance"))  # a float32 column, no shape
+    cast = _as_legacy_extras(table, stored)
+    assert cast.schema.field("object_poses").type == pa.list_(pa.float32(), 14)
+    assert not cast.schema.field("object_poses").metadata
+    np.testing.assert_array_equal(cast["object_poses"].combine_chunks().flatten().to_numpy(), 1.0)
+    assert _as_legacy_extras(table, None) is table
 
 
 def test_duplicate_ids_in_one_call_are_refused(tmp_path):
