@@ -127,10 +127,13 @@ def _merge(uri: str, table: pa.Table, keys: list[str], props: dict[str, str]) ->
 
 def stored_hashes(uri: str) -> dict[str, str]:
     """episode_id → content hash of what ``episodes.lance`` at ``uri`` holds now (empty if none)."""
-    ds = _open(table_uri(uri, EPISODES))
-    if ds is None:
+    return _hashes(_open(table_uri(uri, EPISODES)))
+
+
+def _hashes(episodes: lance.LanceDataset | None) -> dict[str, str]:
+    if episodes is None:
         return {}
-    t = ds.to_table(columns=["episode_id", "content_hash"])
+    t = episodes.to_table(columns=["episode_id", "content_hash"])
     return dict(zip(t["episode_id"].to_pylist(), t["content_hash"].to_pylist(), strict=True))
 
 
@@ -139,11 +142,10 @@ def _properties(ds: lance.LanceDataset, version: int) -> dict[str, str]:
     return (txn.transaction_properties or {}) if txn else {}
 
 
-def _untrusted(uri: str) -> set[str]:
+def _untrusted(frames: lance.LanceDataset | None, episodes: lance.LanceDataset | None) -> set[str]:
     """Episodes whose frames may hold other content than their stored hash says: those a frames commit
     made after the episodes table's last commit wrote (a writer killed between its two commits), and
     those the last episodes commit carried forward as such (``UNPAIRED_PROP``) until rewritten."""
-    frames, episodes = _open(table_uri(uri, FRAMES)), _open(table_uri(uri, EPISODES))
     if frames is None or episodes is None:
         return set()
     last = _properties(episodes, episodes.version)
@@ -158,9 +160,13 @@ def tag_conflict(uri: str, tag: str, moves: bool = False) -> int | None:
     tag names one version): when that is not the latest version, or any version at all if the commit
     ``moves`` the dataset to a new version. None when the next commit may take it: the tag is free,
     or names the latest version and nothing new is written (a re-run), or there is no dataset yet."""
-    ds = _open(table_uri(uri, FRAMES))
-    existing = ds.tags.list().get(tag) if ds is not None else None
-    if existing is None or (existing["version"] == ds.latest_version and not moves):
+    return _named(_open(table_uri(uri, FRAMES)), tag, moves)
+
+
+def _named(frames: lance.LanceDataset | None, tag: str, moves: bool) -> int | None:
+    """``tag_conflict`` on an opened frames table (None: no dataset yet)."""
+    existing = frames.tags.list().get(tag) if frames is not None else None
+    if existing is None or (existing["version"] == frames.latest_version and not moves):
         return None
     return int(existing["version"])
 
@@ -171,10 +177,10 @@ def refuse_numeric_tag(uri: str, tag: str | None, field: str = "tag") -> None:
         raise InputError(uri, field, f"{tag!r} is a number: URI@{tag} reads version {tag}, choose a name")
 
 
-def free_tag(uri: str, tag: str, moves: bool = False) -> str:
-    """``tag``, else ``tag.2``, ``tag.3``…: the first that the next commit may take (``tag_conflict``)."""
+def _first_free(frames: lance.LanceDataset | None, tag: str, moves: bool) -> str:
+    """``tag``, else ``tag.2``, ``tag.3``…: the first that the next commit may take (``_named``)."""
     candidates = (tag if n == 1 else f"{tag}.{n}" for n in itertools.count(1))
-    return next(t for t in candidates if tag_conflict(uri, t, moves) is None)
+    return next(t for t in candidates if _named(frames, t, moves) is None)
 
 
 def _tag(ds: lance.LanceDataset, tag: str, version: int) -> None:
@@ -257,22 +263,22 @@ def materialise(
         dup = next(i for i in ids if ids.count(i) > 1)
         raise ValueError(f"episode id {dup!r} appears twice in one materialisation")
     frames_uri, episodes_uri = table_uri(uri, FRAMES), table_uri(uri, EPISODES)
-    untrusted = _untrusted(uri)
-    known = {eid: h for eid, h in stored_hashes(uri).items() if eid not in untrusted}
+    stored, stored_episodes = _open(frames_uri), _open(episodes_uri)  # the versions this call starts from
+    untrusted = _untrusted(stored, stored_episodes)
+    known = {eid: h for eid, h in _hashes(stored_episodes).items() if eid not in untrusted}
     given = hashes or {}
     hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}
     todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
     refuse_numeric_tag(uri, tag)
     if not tag and default_tag:
-        tag = free_tag(uri, default_tag, moves=bool(todo))
-    if tag and (named := tag_conflict(uri, tag, moves=bool(todo))) is not None:
+        tag = _first_free(stored, default_tag, moves=bool(todo))
+    if tag and (named := _named(stored, tag, moves=bool(todo))) is not None:
         raise InputError(uri, "tag", f"{tag!r} already names version {named}; choose another tag")
     props = {f"{LINEAGE_PREFIX}{k}": str(v) for k, v in (lineage or {}).items()}
     props[f"{LINEAGE_PREFIX}flow_run_id"] = flow_run_id or ""
     props[EPISODES_PROP] = json.dumps(sorted(hashes))
     frame_rows = 0
     if todo:
-        stored = _open(frames_uri)
         tables = [_as_legacy_extras(frames_table(e), stored) for e in todo]
         _check_columns(uri, todo, tables, stored)
         frames = pa.concat_tables(tables, promote_options="default")
@@ -286,7 +292,7 @@ def materialise(
             episodes_uri, pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA), [EPISODE_KEY], eds_props
         )
     else:
-        fds, eds = _open(frames_uri), _open(episodes_uri)
+        fds, eds = stored, stored_episodes
         if fds is None or eds is None:
             raise ValueError("nothing to materialise: no episodes given and no dataset exists")
     if tag:

@@ -41,12 +41,14 @@ def check_spec(spec_path: Path) -> str:
     if spec.source.format == "dp3-zarr":
         if not Path(uri).exists():
             raise InputError(spec_path, "source.uri", f"{uri}: zarr not found")
-        return f"{spec.name} of {uri} {spec.episodes or 'all'}"
-    try:
-        open_episodes(uri)
-    except FileNotFoundError as err:
-        raise InputError(spec_path, "source.uri", f"no dataset ({err})") from None
-    return f"{spec.name} of {uri} {spec.source.episodes or 'all'}"
+        selected = spec.episodes
+    else:
+        try:
+            open_episodes(uri)
+        except FileNotFoundError as err:
+            raise InputError(spec_path, "source.uri", f"no dataset ({err})") from None
+        selected = spec.source.episodes
+    return f"{spec.name} of {uri} {selected or 'all'}"
 
 
 def check_template(spec_path: Path) -> None:
