@@ -1,52 +1,157 @@
-"""Generated demonstrations in simulation: replay success and observation fidelity, VAO on vs off.
+"""Generated wrist demonstrations in simulation: replay success and observation fidelity per VAO variant,
+against the floor of the recorded demonstrations replayed in the same run.
 
-For Lift and PickPlaceCan: collects scripted-expert episodes (wrist camera), generates new ones with the
-manipulated object moved (``rest: static``, the wrist-camera case; specs annotated from the privileged
-state by ``umigen.sim.generation_specs``), replays each generated episode's actions with the object
-placed as its placement says, and compares the generated wrist cloud with the one the simulator renders
-there: symmetric mean nearest-neighbour distance and the share of generated points the camera could
-not see.
+For each task × arm: scripted-expert sources (wrist camera) are collected; new demos are generated from
+them with the manipulated object moved (``rest: static``, absolute actions; specs from
+``umigen.sim.generation_specs``), once per VAO variant (off; on, the paper's crop; on + z-buffer; on +
+z-buffer + fused fill); every generated episode's actions are replayed with the object placed as its
+placement says, and its wrist cloud is compared at every frame with what the simulator renders there:
+``nn`` the symmetric mean nearest-neighbour distance (mm), ``unseen`` the share of generated points the
+camera could not see. The *floor* is the same comparison for the sources themselves, replayed as
+recorded: the replay renders the very view the source recorded and samples it the same way, so it is
+nearly zero. ``resampled`` is the floor of any cloud made from other views (as a generated one is): the
+distance between the rendered cloud and another farthest-point sample of the same rendered view.
+Goals (generation correctness issue), best variant: unseen ≤ 3 % and nn ≤ 1.5 × the floor; the table
+prints the ratio to both floors.
 
 Run: ``MUJOCO_GL=egl .venv/bin/python bench/sim_generated.py [--tasks Lift PickPlaceCan]
-[--robot Panda] [--sources 2] [--placements 4]``.
+[--robots Panda UR5e Kinova3 IIWA] [--sources 2] [--placements 4] [--workers 2] [--record]``;
+``--record`` rewrites ``docs/results/sim_generated.md`` with the table.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
+import platform
+import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import numpy as np
 
-from sim import replay_report
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
 from tasks.sim import generate_from
-from umigen.sim import collect_expert_episodes
-from umigen.sim.generation_specs import PLACED, random_placements
+from umigen.sim import ROBOTS, collect_expert_episodes
+from umigen.sim.generation_specs import PLACED, VAO_VARIANTS, random_placements, vao_variant
+from umigen.sim.parallel import run_jobs
+from umigen.sim.replay import ReplayResult, replay_parallel
+
+UNSEEN_GOAL = 0.03
+NN_GOAL_RATIO = 1.5
+POINTS = 512
+RECORD = ROOT / "docs" / "results" / "sim_generated.md"
+
+
+def collect(task: str, robot: str, sources: int) -> list:
+    return collect_expert_episodes(task, robot, sources, seed=0, points=POINTS)
+
+
+def fidelity(results: list[ReplayResult]) -> tuple[float, float, float, float]:
+    """(success share, mean nn in mm, mean unseen share, mean resampling floor in mm) over the frames of
+    ``results``."""
+    success = float(np.mean([r.success for r in results]))
+    nn = 1000 * float(np.nanmean(np.concatenate([r.nn_distance_m for r in results])))
+    unseen = float(np.nanmean(np.concatenate([r.unseen_share for r in results])))
+    resampled = 1000 * float(np.nanmean(np.concatenate([r.resampled_nn_m for r in results])))
+    return success, nn, unseen, resampled
+
+
+def rows(tasks: list[str], robots: list[str], n_sources: int, n_placements: int, workers: int) -> list[dict]:
+    pairs = [(t, r) for t in tasks for r in robots]
+    collected = run_jobs(collect, [(t, r, n_sources) for t, r in pairs], workers)
+    sources, generated = [], []
+    with tempfile.TemporaryDirectory() as d:
+        for (task, robot), src in zip(pairs, collected, strict=True):
+            sources += src
+            placements = random_placements(task, n_placements)
+            generated += generate_from(src, Path(d) / f"{task}-{robot}", placements, tuple(VAO_VARIANTS))
+    by_id = {s.meta.episode_id: s for s in sources}
+    results = replay_parallel(sources + generated, by_id, workers=workers)
+    groups: dict[tuple[str, str, str], list[ReplayResult]] = {}
+    for e, r in zip(sources + generated, results, strict=True):
+        variant = vao_variant(e) if e.meta.lineage.generated else "recorded"
+        groups.setdefault((e.meta.task, e.meta.embodiment, variant), []).append(r)
+    out = []
+    for task, robot in pairs:
+        _, floor, floor_unseen, resampled = fidelity(groups[(task, robot, "recorded")])
+        for variant in ("recorded", *VAO_VARIANTS):
+            success, nn, unseen, _ = fidelity(groups[(task, robot, variant)])
+            out.append(
+                {
+                    "task": task,
+                    "robot": robot,
+                    "variant": variant,
+                    "n": len(groups[(task, robot, variant)]),
+                    "success": success,
+                    "nn_mm": nn,
+                    "floor_mm": floor,
+                    "resampled_mm": resampled,
+                    "unseen": unseen,
+                    "floor_unseen": floor_unseen,
+                }
+            )
+    return out
+
+
+def table(found: list[dict]) -> str:
+    head = (
+        f"{'task':14}{'robot':9}{'vao':10}{'n':>4}{'success':>9}{'nn mm':>8}{'floor':>7}{'×floor':>8}"
+        f"{'resampled':>10}{'×resampled':>11}{'unseen':>8}{'floor':>7}  goal (unseen, ×floor, ×resampled)"
+    )
+    lines = [head]
+    for r in found:
+        ratio, ratio_resampled = r["nn_mm"] / r["floor_mm"], r["nn_mm"] / r["resampled_mm"]
+        goal = ""
+        if r["variant"] == "fused":
+            marks = [r["unseen"] <= UNSEEN_GOAL, ratio <= NN_GOAL_RATIO, ratio_resampled <= NN_GOAL_RATIO]
+            goal = ", ".join("met" if m else "not met" for m in marks)
+        lines.append(
+            f"{r['task']:14}{r['robot']:9}{r['variant']:10}{r['n']:4d}{r['success']:9.0%}{r['nn_mm']:8.2f}"
+            f"{r['floor_mm']:7.2f}{ratio:8.2f}{r['resampled_mm']:10.2f}{ratio_resampled:11.2f}"
+            f"{r['unseen']:8.1%}{r['floor_unseen']:7.1%}  {goal}"
+        )
+    return "\n".join(lines)
+
+
+def record(text: str, args: argparse.Namespace, wall_s: float) -> None:
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    RECORD.write_text(
+        "# Generated wrist demos replayed in simulation: observation fidelity per VAO variant\n\n"
+        f"Produced by `bench/sim_generated.py --tasks {' '.join(args.tasks)} --robots {' '.join(args.robots)} "
+        f"--sources {args.sources} --placements {args.placements}` at commit {commit.stdout.strip()} on "
+        f"{datetime.date.today()} ({platform.machine()}, {platform.processor() or 'cpu'}, "
+        f"{wall_s / 60:.0f} min).\n\n"
+        "Per task and arm, scripted-expert sources are generated anew with the manipulated object moved "
+        "(`rest: static`, wrist camera, 512 points) once per VAO variant, and every episode is replayed "
+        "with the object placed as its placement says. `nn`: symmetric mean nearest-neighbour distance "
+        "between the generated wrist cloud and the one the simulator renders at the same frame; "
+        "`unseen`: share of generated points the replayed camera could not see. `recorded` is the floor: "
+        "the sources themselves replayed as recorded. Variants: `off` (no VAO), `on` (the paper's crop to "
+        "the view), `zbuffer` (+ occlusion), `fused` (+ fill from the scene fused over the source's "
+        f"frames). Goal for the best variant: unseen ≤ {UNSEEN_GOAL:.0%} and nn ≤ {NN_GOAL_RATIO}× the "
+        "floor.\n\n```\n" + text + "\n```\n"
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", default=list(PLACED), choices=list(PLACED))
-    parser.add_argument("--robot", default="Panda")
+    parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
     parser.add_argument("--sources", type=int, default=2)
     parser.add_argument("--placements", type=int, default=4)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--record", action="store_true", help=f"rewrite {RECORD.relative_to(ROOT)}")
     args = parser.parse_args()
-    sources, generated = [], []
-    with tempfile.TemporaryDirectory() as d:
-        for task in args.tasks:
-            src = collect_expert_episodes(task, args.robot, args.sources, seed=0, points=512)
-            placements = random_placements(task, args.placements)
-            generated += generate_from(src, Path(d) / task, placements)
-            sources += src
-            print(
-                f"{task} on {args.robot}: {len(src)} sources × {len(placements)} placements, VAO off and on"
-            )
-        replay_report(generated, {s.meta.episode_id: s for s in sources}, workers=args.workers)
+    start = time.perf_counter()
+    text = table(rows(args.tasks, args.robots, args.sources, args.placements, args.workers))
+    print(text)
+    if args.record:
+        record(text, args, time.perf_counter() - start)
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ class ObjectLabel(BaseModel):
     name: str = Field(min_length=1)
     role: Literal["manipulated", "target"]
     box: Box
+    yaw_rad: float | None = Field(default=None, description="its yaw about base z at frame 0, when known")
 
 
 class Stage(BaseModel):
@@ -51,8 +52,18 @@ class Stage(BaseModel):
     start: int = Field(ge=0)
     end: int = Field(gt=0)
     object: str | None = None
+    contact: Literal["grasp", "push"] | None = Field(
+        default=None,
+        description="skill on a manipulated object: 'grasp' (carried from grasp_frame to release_frame) "
+        "or 'push' (never carried); unset: carried from grasp_frame, or from the stage's start",
+    )
     grasp_frame: int | None = Field(
         default=None, description="skill on a manipulated object: the frame the gripper closes on it"
+    )
+    release_frame: int | None = Field(
+        default=None,
+        description="the frame the gripper lets the object go again (may lie in a later stage); "
+        "unset: carried to the end",
     )
 
     @model_validator(mode="after")
@@ -61,10 +72,16 @@ class Stage(BaseModel):
             raise ValueError(f"stage [{self.start}, {self.end}) is empty")
         if self.kind == "skill" and not self.object:
             raise ValueError("a skill stage names its object")
-        if self.kind == "motion" and self.object:
-            raise ValueError("a motion stage names no object")
+        held = (self.contact, self.grasp_frame, self.release_frame)
+        if self.kind == "motion" and (self.object or any(v is not None for v in held)):
+            raise ValueError("a motion stage names no object, contact, grasp or release")
         if self.grasp_frame is not None and not self.start <= self.grasp_frame < self.end:
             raise ValueError(f"grasp_frame {self.grasp_frame} lies outside [{self.start}, {self.end})")
+        if self.contact == "push" and (self.grasp_frame is not None or self.release_frame is not None):
+            raise ValueError("a 'push' skill has no grasp_frame or release_frame")
+        held_from = self.grasp_frame if self.grasp_frame is not None else self.start
+        if self.release_frame is not None and self.release_frame <= held_from:
+            raise ValueError(f"release_frame {self.release_frame} must come after the grasp ({held_from})")
         return self
 
 
@@ -77,6 +94,10 @@ class Annotation(BaseModel):
     length: int = Field(gt=0)
     stages: list[Stage] = Field(min_length=1)
     objects: list[ObjectLabel] = Field(min_length=1)
+    gripper_box_cam: Box | None = Field(
+        default=None,
+        description="camera-frame box of the gripper's own points (a wrist camera sees them fixed)",
+    )
 
     @model_validator(mode="after")
     def _cover(self) -> Annotation:
@@ -104,6 +125,11 @@ class Annotation(BaseModel):
         for i, stage in enumerate(self.stages):
             if stage.object is not None and stage.object not in names:
                 raise ValueError(f"stages.{i}.object: unknown object {stage.object!r} (known: {names})")
+            if stage.release_frame is not None and stage.release_frame >= self.length:
+                raise ValueError(
+                    f"stages.{i}.release_frame: {stage.release_frame} lies past the episode's "
+                    f"{self.length} frames"
+                )
         return self
 
     def object(self, name: str) -> ObjectLabel:

@@ -55,6 +55,11 @@ class ObjectSpec(BaseModel):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_-]+$")
     role: Literal["manipulated", "target"]
     bbox: list = Field(description="[[x0,y0,z0],[x1,y1,z1]] for every episode, or one such box per episode")
+    yaw_rad: float | list[float] | None = Field(
+        default=None,
+        description="the object's yaw about base z in each source (one value, or one per episode); "
+        "needed only by absolute placements that give a yaw",
+    )
 
     def boxes(self, n_episodes: int) -> list[Corners]:
         """One box per source episode."""
@@ -66,6 +71,15 @@ class ObjectSpec(BaseModel):
                 raise ValueError(f"gives {len(b)} boxes for {n_episodes} source episodes")
             return b
         raise ValueError("must be [[x0,y0,z0],[x1,y1,z1]] or a list of such boxes, one per source episode")
+
+    def yaws(self, n_episodes: int) -> list[float | None]:
+        """The object's source yaw per source episode (None: not given)."""
+        y = self.yaw_rad
+        if not isinstance(y, list):
+            return [y] * n_episodes
+        if len(y) != n_episodes:
+            raise ValueError(f"gives {len(y)} yaws for {n_episodes} source episodes")
+        return list(y)
 
 
 def _is_corners(b: object) -> bool:
@@ -84,18 +98,59 @@ class StageSpec(BaseModel):
     kind: Literal["motion", "skill"]
     object: str | None = None
     until: int | None = Field(default=None, gt=0)
+    contact: Literal["grasp", "push"] | None = Field(
+        default=None,
+        description="skill on a manipulated object: 'grasp' (carried from the grasp to the release) or "
+        "'push' (never carried: it follows its placement throughout); default: 'grasp' when the gripper "
+        "closes during the stage, else 'push'",
+    )
     grasp: int | None = Field(
         default=None, ge=0, description="frame the gripper closes (skill on manipulated)"
     )
+    release: int | None = Field(
+        default=None,
+        gt=0,
+        description="frame the gripper opens again after the grasp, in this or a later stage (default: "
+        "from the gripper signal; none: carried to the end)",
+    )
+
+    @model_validator(mode="after")
+    def _contact(self) -> StageSpec:
+        if self.contact == "push" and (self.grasp is not None or self.release is not None):
+            raise ValueError("a 'push' skill has no grasp or release")
+        if self.grasp is not None and self.release is not None and self.release <= self.grasp:
+            raise ValueError(f"release {self.release} must come after grasp {self.grasp}")
+        return self
 
 
 class PerturbationSpec(BaseModel):
-    """``count: 1`` = the placement itself; ``count: 9`` = a 3×3 xy grid of ``spacing_m`` around it."""
+    """``count: 1`` = the placement itself; ``count: 9`` = a 3×3 xy grid of ``spacing_m`` around it,
+    applied to ``objects`` (default: the manipulated ones) where a placement names them; every other
+    object stays where its placement puts it."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     count: Literal[1, 9] = 1
     spacing_m: float = Field(default=0.015, gt=0)
+    objects: list[str] | None = Field(
+        default=None, description="objects the grid moves (default: the manipulated ones)"
+    )
+
+
+class AbsolutePlacement(BaseModel):
+    """An object placed at an absolute spot of the base frame: ``at: [x, y]`` (its height kept),
+    ``[x, y, z]`` or ``[x, y, z, yaw_rad]``. The point placed is the centre of the object's box in the
+    source; a yaw is the object's absolute yaw about base z (its source yaw, ``objects[].yaw_rad``, must be
+    known)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    at: list[float] = Field(min_length=2, max_length=4)
+
+
+Placement = list[float] | AbsolutePlacement
+"""One object's placement: an offset ``[dx, dy, dz(, yaw_rad)]`` from where it is in each source, or an
+absolute spot ``{at: [x, y(, z(, yaw_rad))]}`` converted per source."""
 
 
 class CameraSpec(BaseModel):
@@ -132,7 +187,12 @@ class VaoSpec(BaseModel):
     camera: CameraSpec | None = None
     depth_range_m: tuple[float, float] = DEFAULT_DEPTH_RANGE_M
     occlusion: Literal["none", "zbuffer"] = "none"
-    zbuffer_cell_px: int = Field(default=4, ge=1, description="depth-buffer cell size in pixels")
+    zbuffer_cell_px: int = Field(
+        default=1,
+        ge=1,
+        description="smallest depth-buffer cell, pixels (cells are sized from the cloud's density: half a "
+        "point's median footprint)",
+    )
     zbuffer_margin_m: float = Field(default=0.01, ge=0, description="depth behind the nearest that is hidden")
     fill: Literal["none", "fused"] = Field(
         default="none", description="'fused': add what the source camera saw in other frames, if visible now"
@@ -182,7 +242,7 @@ class GenerationSpec(BaseModel):
     annotation: AnnotationSource | None = Field(
         default=None, description="instead of objects + stages: a saved annotation file, or automatic"
     )
-    placements: list[dict[str, list[float]]] = Field(min_length=1)
+    placements: list[dict[str, Placement]] = Field(min_length=1)
     perturbations: PerturbationSpec = PerturbationSpec()
     replan: Literal["linear", "stepwise"] = "linear"
     points: int = Field(default=1024, gt=0)
@@ -191,11 +251,14 @@ class GenerationSpec(BaseModel):
 
     @field_validator("placements")
     @classmethod
-    def _offsets(cls, value: list[dict[str, list[float]]]) -> list[dict[str, list[float]]]:
+    def _offsets(cls, value: list[dict[str, Placement]]) -> list[dict[str, Placement]]:
         for i, placement in enumerate(value):
             for name, offset in placement.items():
-                if len(offset) not in (3, 4):
-                    raise ValueError(f"placement {i}: {name}: expected [dx, dy, dz] or [dx, dy, dz, yaw_rad]")
+                if isinstance(offset, list) and len(offset) not in (3, 4):
+                    raise ValueError(
+                        f"placement {i}: {name}: expected [dx, dy, dz], [dx, dy, dz, yaw_rad] "
+                        "or {at: [x, y(, z(, yaw_rad))]}"
+                    )
         return value
 
     @model_validator(mode="after")
@@ -220,11 +283,19 @@ class GenerationSpec(BaseModel):
             for name in placement:
                 if name not in names:
                     raise ValueError(f"placements.{i}: unknown object {name!r} (known: {names})")
+        for name in self.perturbations.objects or []:
+            if name not in names:
+                raise ValueError(f"perturbations.objects: unknown object {name!r} (known: {names})")
         return self._common()
 
     def _common(self) -> GenerationSpec:
         if self.vao.enabled and self.vao.camera is None:
             raise ValueError("vao.camera: required when vao is enabled")
+        if self.vao.fill == "fused" and self.vao.occlusion == "none":
+            raise ValueError(
+                "vao.fill: 'fused' needs vao.occlusion: zbuffer (fused points behind a surface would show "
+                "through it)"
+            )
         if (
             self.rest == "static"
             and self.gripper_box_cam is not None

@@ -31,10 +31,11 @@ def generate_from(
     sources: list[Episode],
     work: Path,
     placements: list[dict[str, list[float]]],
-    vaos: tuple[bool, ...] = (False, True),
+    vaos: tuple[str, ...] = ("off", "on"),
 ) -> list[Episode]:
     """Generated episodes of ``placements`` from each expert episode in ``sources``, once per VAO
-    setting in ``vaos`` (source-major, then ``vaos`` order).
+    variant in ``vaos`` (``umigen.sim.generation_specs.VAO_VARIANTS``; source-major, then ``vaos``
+    order).
 
     The sources are stored once as a dataset under ``work`` and each spec written there as YAML (what a
     user would keep); every generated episode carries its source's ``object_poses`` and ``joint_pos``
@@ -48,7 +49,7 @@ def generate_from(
     out = []
     for src in sources:
         for vao in vaos:
-            path = work / f"{src.meta.episode_id}-vao{int(vao)}.yaml"
+            path = work / f"{src.meta.episode_id}-vao-{vao}.yaml"
             path.write_text(yaml.safe_dump(generation_spec(src, str(dataset), placements, vao)))
             for episode in load_job(path).generate(0):
                 episode.extras.update({k: src.extras[k] for k in REPLAY_EXTRAS if k in src.extras})

@@ -1,6 +1,6 @@
 """Small inputs for flow tests and a way to run a flow in a NEW process against the test API.
 
-Sources are the hand-built toy episode of tests/generation/synthetic.py (30 frames, 600 points), two
+Sources are the hand-built toy episode of tests/generation/synthetic.py (34 frames, 600 points), two
 seeds of it stored in a Lance dataset; specs generate 9 perturbations per placement (so one branch per
 source × placement). Sessions are the bundled example at 160 × 120.
 """

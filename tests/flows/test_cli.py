@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -73,6 +74,19 @@ def inputs(tmp_path_factory):
     missing_zarr = root / "missing-zarr.yaml"
     data = yaml.safe_load(good)
     missing_zarr.write_text(yaml.safe_dump({**data, "source": {"uri": "no.zarr", "format": "dp3-zarr"}}))
+    (root / "at-unknown.yaml").write_text(
+        yaml.safe_dump({**data, "placements": [{"mug": {"at": [0.5, 0.1]}}]})
+    )
+    fused = {"enabled": True, "camera": {"mount": "wrist"}, "fill": "fused"}
+    (root / "fused-alone.yaml").write_text(yaml.safe_dump({**data, "vao": fused}))
+    blind = synthetic_episode()
+    blind = dataclasses.replace(
+        blind, cam_pose=None, point_cloud_cam=None, meta=blind.meta.model_copy(update={"T_ee_cam": None})
+    )
+    materialise(str(root / "blind"), [blind])
+    no_gripper = {**data, "source": {"uri": str(root / "blind"), "format": "lance"}}
+    no_gripper["vao"] = {"enabled": False, "camera": {"mount": "wrist"}}
+    (root / "no-gripper.yaml").write_text(yaml.safe_dump(no_gripper))
 
     return {"root": root, "session": session, "no_cal": no_cal, "bad": bad, "missing_zarr": missing_zarr}
 
@@ -176,6 +190,18 @@ BAD = {
         ["ingest", "{session}", "--out", "{out}", "--points", "0"],
         "<command line>: --points: Input should be greater than 0",
     ),
+    "absolute-placement-of-an-unknown-object": (
+        ["generate", "{root}/at-unknown.yaml", "--out", "{out}"],
+        "{root}/at-unknown.yaml: placements.0: unknown object 'mug' (known: ['cube', 'bin'])",
+    ),
+    "fused-fill-without-occlusion": (
+        ["generate", "{root}/fused-alone.yaml", "--out", "{out}"],
+        "{root}/fused-alone.yaml: vao.fill: 'fused' needs vao.occlusion: zbuffer",
+    ),
+    "wrist-spec-without-a-way-to-find-the-gripper": (
+        ["generate", "{root}/no-gripper.yaml", "--out", "{out}"],
+        "{root}/no-gripper.yaml: gripper_box_cam: rest: static with a wrist camera needs the gripper",
+    ),
     "export-over-a-folder": (
         ["data", "export", "{root}/src", "{no_cal}"],
         "{no_cal}: <out>: exists and is not a DP3 zarr",
@@ -217,7 +243,7 @@ def test_generate_then_every_data_verb(inputs, prefect_api, tmp_path):
     assert versions.exit_code == 0 and versions.output.startswith("1\t") and tag in versions.output
     assert cli.invoke(app, ["data", "tags", out]).output == f"{tag}\t1\n"
     show = cli.invoke(app, ["data", "show", f"{out}@{tag}"])
-    assert show.output.startswith(f"{out}@1: 54 episodes, 1620 frames") and "from toy-0 p0 q0" in show.output
+    assert show.output.startswith(f"{out}@1: 54 episodes, 1836 frames") and "from toy-0 p0 q0" in show.output
     export = cli.invoke(
         app, ["data", "export", out, str(tmp_path / "x.zarr"), "--episode", "toy-toy-0-p000-q0"]
     )

@@ -34,6 +34,7 @@ from tests.flows.support import (
     toy_sources,
     toy_spec,
 )
+from tests.generation.synthetic import LENGTH
 
 PER_SOURCE = len(PLACEMENTS) * 9
 
@@ -60,7 +61,7 @@ def test_one_run_is_one_tagged_commit_with_lineage(first_run):
     assert set(json.loads(lineage["source_hashes"])) == set(SOURCE_IDS)
     assert lineage["spec_hash"] and lineage["code_version"].startswith("umigen-")
     assert list_tags(out) == {r["tag"]: 1} and r["tag"].startswith("toy-")
-    assert open_frames(out).count_rows() == len(SOURCE_IDS) * PER_SOURCE * 30
+    assert open_frames(out).count_rows() == len(SOURCE_IDS) * PER_SOURCE * LENGTH
 
 
 def test_the_run_leaves_progress_table_and_summary_artifacts(first_run):
@@ -168,7 +169,7 @@ def test_sigkill_during_materialisation_keeps_previous_version_and_rerun_complet
     assert len(ids) == len(pc.unique(ids)) == n
     frames = open_frames(out).to_table(columns=["episode_id", "frame"])
     keys = pc.binary_join_element_wise(frames["episode_id"], pc.cast(frames["frame"], "string"), "#")
-    assert len(keys) == len(pc.unique(keys)) == n * 30
+    assert len(keys) == len(pc.unique(keys)) == n * LENGTH
 
 
 def test_two_flows_writing_one_dataset_at_once_lose_nothing(first_run, prefect_api, tmp_path):
@@ -201,4 +202,4 @@ w._merge = merge
     n = len(SOURCE_IDS) * PER_SOURCE
     assert len(ids) == len(set(ids)) == 2 * n
     assert {i.split("-")[0] for i in ids} == {"a", "b"}
-    assert open_frames(out).count_rows() == 2 * n * 30
+    assert open_frames(out).count_rows() == 2 * n * LENGTH

@@ -4,24 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from tests.generation.synthetic import GRASP, OBJECT_CENTRE, synthetic_episode, synthetic_spec
-from umigen.generation.annotate import annotation_from_spec
-from umigen.generation.sources import source_episode
+from tests.generation.synthetic import GRASP, OBJECT_CENTRE, annotated, synthetic_spec
 from umigen.generation.synthesize import generate_variants
-from umigen.generation.variants import expand_variants, object_motion
+from umigen.generation.variants import expand_variants, object_motion, object_offsets
 from umigen.geometry import invert, matrix_to_rot6d, pose7_to_matrix
 
 
 def generate(spec):
-    src = source_episode(synthetic_episode(), spec)
-    ann = annotation_from_spec(spec, 0, 1, src, "spec.yaml")
+    src, ann = annotated(spec)
     return src, ann, generate_variants(src, ann, expand_variants(spec), spec)[0]
 
 
 def test_the_grasp_pose_keeps_its_pose_relative_to_the_object():
     spec = synthetic_spec()
-    src, _ann, gen = generate(spec)
-    X = object_motion(expand_variants(spec)[0].offsets["cube"], OBJECT_CENTRE)
+    src, ann, gen = generate(spec)
+    X = object_motion(object_offsets(spec, expand_variants(spec)[0], ann)["cube"], OBJECT_CENTRE)
     T_obj_src = np.eye(4)
     T_obj_src[:3, 3] = OBJECT_CENTRE
     T_obj_gen = X @ T_obj_src

@@ -43,14 +43,14 @@ def test_stages_that_overlap_are_refused():
 def test_stages_that_exceed_the_episode_are_refused():
     stages = [dict(s) for s in STAGES]
     stages[3]["until"] = 99
-    with pytest.raises(InputError, match=r"stages.3.until: 99 exceeds episode toy's 30 frames"):
+    with pytest.raises(InputError, match=r"stages.3.until: 99 exceeds episode toy's 34 frames"):
         annotate(synthetic_spec(stages=stages))
 
 
 def test_stages_that_stop_short_of_the_end_leave_a_gap():
     stages = [dict(s) for s in STAGES]
     stages[3]["until"] = 25
-    with pytest.raises(InputError, match=r"stages: end at frame 25, but episode toy has 30 frames"):
+    with pytest.raises(InputError, match=r"stages: end at frame 25, but episode toy has 34 frames"):
         annotate(synthetic_spec(stages=stages))
 
 

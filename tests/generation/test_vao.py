@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from schemas import Intrinsics
-from tests.generation.synthetic import INTRINSICS, T_EE_CAM, synthetic_episode, synthetic_spec
-from umigen.generation.annotate import annotation_from_spec
-from umigen.generation.sources import source_episode
+from tests.generation.synthetic import INTRINSICS, T_EE_CAM, annotated, synthetic_spec
 from umigen.generation.synthesize import generate_variants
 from umigen.generation.vao import visible_points
 from umigen.generation.variants import expand_variants
-from umigen.geometry import invert, pose7_to_matrix, visible_mask
+from umigen.geometry import farthest_point_indices, invert, pose7_to_matrix, visible_mask
 
 VAO = {
     "enabled": True,
@@ -22,8 +21,7 @@ VAO = {
 
 
 def generate(spec):
-    src = source_episode(synthetic_episode(), spec)
-    ann = annotation_from_spec(spec, 0, 1, src, "spec.yaml")
+    src, ann = annotated(spec)
     return generate_variants(src, ann, expand_variants(spec), spec)
 
 
@@ -73,7 +71,7 @@ def test_zbuffer_removes_points_behind_a_nearer_surface():
     h = np.linspace(-0.05, 0.05, 30)
     near = np.stack(np.meshgrid(h, h, [0.5]), -1).reshape(-1, 3)
     pts = np.concatenate([near, far])
-    kept = visible_points(pts, cam, (0.1, 2.0), "zbuffer", cell_px=4, margin_m=0.01)
+    kept = visible_points(pts, cam, (0.1, 2.0), "zbuffer", margin_m=0.01)
     is_far = kept >= len(near)
     assert np.all(np.isin(np.arange(len(near)), kept)), "the near surface stays"
     behind = np.all(np.abs(far[:, :2] / 1.0) < 0.05 / 0.5 * 0.9, axis=1)
@@ -85,8 +83,40 @@ def test_zbuffer_removes_points_behind_a_nearer_surface():
 
 
 def test_fused_fill_adds_points_the_source_frame_did_not_see():
-    plain = generate(synthetic_spec(vao=VAO, points=2048))[0]
-    filled = generate(synthetic_spec(vao=VAO | {"fill": "fused"}, points=2048))[0]
-    assert np.all(filled.point_count >= plain.point_count)
-    assert filled.point_count.sum() > plain.point_count.sum()
+    plain = generate(synthetic_spec(vao=VAO | {"occlusion": "zbuffer"}, points=2048))[0]
+    filled = generate(synthetic_spec(vao=VAO | {"occlusion": "zbuffer", "fill": "fused"}, points=2048))[0]
+    assert filled.point_count.sum() > 1.2 * plain.point_count.sum()
     assert np.all(in_view_share(filled) == 1.0)
+
+
+WRIST = Intrinsics(width=640, height=480, fx=600.0, fy=600.0, cx=319.5, cy=239.5)
+
+
+def sampled_plane(half_m: float, n: int, depth_m: float, tilt: float = 0.0) -> np.ndarray:
+    """(n, 3) camera-frame points of a square plane of half-width ``half_m`` at ``depth_m``, its depth
+    rising by ``tilt`` per metre of y, sampled as the ingest samples a frame (a dense grid, then FPS)."""
+    g = np.linspace(-half_m, half_m, 200)
+    grid = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    pts = np.c_[grid, depth_m + tilt * grid[:, 1]]
+    return pts[farthest_point_indices(pts, n)]
+
+
+@pytest.mark.parametrize("face_points", [300, 1000, 5000])
+def test_zbuffer_a_sampled_face_hides_what_lies_behind_it_at_any_point_count(face_points):
+    face = sampled_plane(0.05, face_points, 0.4)  # 10 × 10 cm at 0.4 m
+    back = sampled_plane(0.15, 4000, 0.6)
+    kept = visible_points(np.concatenate([face, back]), WRIST, (0.1, 2.0), "zbuffer")
+    behind = np.all(np.abs(back[:, :2] * 0.4 / 0.6) < 0.05, axis=1)
+    kept_behind = np.isin(face_points + np.flatnonzero(behind), kept).mean()
+    assert kept_behind < 0.05
+    assert np.isin(np.arange(face_points), kept).all(), "the face itself stays"
+    clear = np.any(np.abs(back[:, :2] * 0.4 / 0.6) > 0.065, axis=1)
+    assert np.isin(face_points + np.flatnonzero(clear), kept).all(), "what the face does not cover stays"
+
+
+@pytest.mark.parametrize("tilt", [0.0, 1.0, 2.0, 4.0])
+def test_zbuffer_a_slanted_surface_does_not_hide_itself(tilt):
+    plane = sampled_plane(0.15, 3000, 0.5, tilt)
+    in_view = visible_mask(plane, WRIST, (0.1, 2.0))
+    kept = visible_points(plane, WRIST, (0.1, 2.0), "zbuffer")
+    assert len(kept) >= 0.99 * in_view.sum()

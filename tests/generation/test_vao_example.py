@@ -9,7 +9,7 @@ import yaml
 from storage import materialise, read_episodes
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.generation import load_job
-from umigen.geometry import invert, pose7_to_matrix, visible_mask
+from umigen.geometry import invert, pose7_to_matrix, project_points
 from umigen.io.session_folder import read_session
 
 
@@ -45,14 +45,19 @@ def generate(dataset, tmp_path, vao: bool):
     return job.generate(0), ep
 
 
-def in_view(ep, intrinsics, depth_range) -> np.ndarray:
-    """(T,) share of each frame's real points inside the image at cam_pose with depth in range."""
+def in_view(ep, intrinsics, depth_range, tolerance: float = 0.0) -> np.ndarray:
+    """(T,) share of each frame's real points inside the image at cam_pose with depth in range, within
+    ``tolerance`` (pixels and metres)."""
     out = []
+    near, far = depth_range
     for t in range(ep.length):
         n = ep.point_count[t]
         T_cam_base = invert(pose7_to_matrix(ep.cam_pose[t]))
         cam = ep.point_cloud[t, :n, :3] @ T_cam_base[:3, :3].T + T_cam_base[:3, 3]
-        out.append(visible_mask(cam, intrinsics, depth_range).mean())
+        uv, z = project_points(cam, intrinsics)
+        inside = (uv[:, 0] > -tolerance) & (uv[:, 0] < intrinsics.width + tolerance)
+        inside &= (uv[:, 1] > -tolerance) & (uv[:, 1] < intrinsics.height + tolerance)
+        out.append((inside & (z > near - tolerance) & (z < far + tolerance)).mean())
     return np.array(out)
 
 
@@ -60,7 +65,9 @@ def test_every_kept_point_of_every_generated_frame_is_in_view(dataset, tmp_path)
     generated, source = generate(dataset, tmp_path, vao=True)
     assert len(generated) == 9
     for ep in generated:
-        assert np.all(in_view(ep, source.meta.intrinsics, (0.25, 1.0)) == 1.0)
+        # stored float32 points re-projected through a float32 pose: the fingers sit right at the near
+        # clip and points at the image's edge, which rounding may cross by a micrometre
+        assert np.all(in_view(ep, source.meta.intrinsics, (0.25, 1.0), tolerance=1e-4) == 1.0)
         assert ep.meta.lineage.vao and ep.point_cloud_cam is not None
 
 

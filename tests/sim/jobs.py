@@ -146,5 +146,5 @@ def generate_and_replay(task: str, robot: str, placement: dict[str, list[float]]
 
     (source,) = collect_expert_episodes(task, robot, 1, seed=0, points=512)
     with tempfile.TemporaryDirectory() as d:
-        generated = generate_from([source], Path(d), [placement], vaos=(False, True))
+        generated = generate_from([source], Path(d), [placement], vaos=("off", "on"))
     return replay_all(generated, {source.meta.episode_id: source})

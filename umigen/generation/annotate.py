@@ -9,10 +9,10 @@ from pydantic import ValidationError
 
 from schemas.annotation import Annotation, Box, ObjectLabel, Stage
 from schemas.errors import InputError
-from schemas.generation import GenerationSpec
-from umigen.generation.segments import attach_frames
+from schemas.generation import GenerationSpec, StageSpec
+from umigen.generation.segments import carries
 from umigen.generation.sources import SourceEpisode
-from umigen.segmentation.auto import gripper_events
+from umigen.segmentation.auto import closed_frames, gripper_events
 from umigen.segmentation.boxes import in_box
 
 
@@ -33,14 +33,14 @@ def annotation_from_spec(
             raise InputError(
                 spec_path, f"stages.{i}.until", f"{end} does not follow the previous stage's end {start}"
             )
-        grasp = st.grasp
         manipulated = st.kind == "skill" and any(
             o.name == st.object and o.role == "manipulated" for o in spec.objects
         )
-        if grasp is None and manipulated and spec.rest == "static":
-            grasp = _grasp_frame(ep, start, end, spec_path, i)
+        held = {}
+        if manipulated and spec.rest == "static":
+            held = _contact(ep, st, start, end, spec_path, i)
         try:
-            stages.append(Stage(kind=st.kind, start=start, end=end, object=st.object, grasp_frame=grasp))
+            stages.append(Stage(kind=st.kind, start=start, end=end, object=st.object, **held))
         except ValidationError as err:
             raise InputError.from_validation(spec_path, err, prefix=f"stages.{i}") from None
         start = end
@@ -48,31 +48,45 @@ def annotation_from_spec(
         raise InputError(
             spec_path, "stages", f"end at frame {start}, but episode {ep.meta.episode_id} has {T} frames"
         )
-    objects = []
-    for i, obj in enumerate(spec.objects):
-        try:
-            corners = obj.boxes(n_sources)[index]
-            objects.append(ObjectLabel(name=obj.name, role=obj.role, box=Box.from_corners(corners)))
-        except ValidationError as err:
-            raise InputError.from_validation(spec_path, err, prefix=f"objects.{i}.bbox") from None
-        except ValueError as err:
-            raise InputError(spec_path, f"objects.{i}.bbox", str(err)) from None
+    objects = [_object_label(spec, i, index, n_sources, spec_path) for i in range(len(spec.objects))]
+    grip = Box.from_corners(spec.gripper_box_cam) if spec.gripper_box_cam is not None else None
     try:
-        ann = Annotation(episode_id=ep.meta.episode_id, length=T, stages=stages, objects=objects)
+        ann = Annotation(
+            episode_id=ep.meta.episode_id, length=T, stages=stages, objects=objects, gripper_box_cam=grip
+        )
     except ValidationError as err:
         raise InputError.from_validation(spec_path, err, prefix="stages") from None
     _check_boxes_hold_points(ann, ep, spec.rest, spec_path)
     return ann
 
 
+def _object_label(
+    spec: GenerationSpec, i: int, index: int, n_sources: int, spec_path: Path | str
+) -> ObjectLabel:
+    """Object ``i`` of the spec as labelled in source ``index`` of ``n_sources``."""
+    obj = spec.objects[i]
+    try:
+        corners = obj.boxes(n_sources)[index]
+        box = Box.from_corners(corners)
+    except ValidationError as err:
+        raise InputError.from_validation(spec_path, err, prefix=f"objects.{i}.bbox") from None
+    except ValueError as err:
+        raise InputError(spec_path, f"objects.{i}.bbox", str(err)) from None
+    try:
+        yaw = obj.yaws(n_sources)[index]
+    except ValueError as err:
+        raise InputError(spec_path, f"objects.{i}.yaw_rad", str(err)) from None
+    return ObjectLabel(name=obj.name, role=obj.role, box=box, yaw_rad=yaw)
+
+
 def _check_boxes_hold_points(ann: Annotation, ep, rest: str, spec_path: Path | str) -> None:
     """Each box must hold a point of the frames its object is labelled from at rest: the first
     (``rest: robot``, a fixed camera segments it there), or every frame before it moves with the
     end-effector (``rest: static``: a wrist camera may come upon the object only during the approach)."""
-    attach = attach_frames(ann, rest)
+    held = carries(ann, rest)
     valid = np.arange(ep.num_points)[None, :] < ep.point_count[:, None]
     for i, obj in enumerate(ann.objects):
-        frames = max(1, attach.get(obj.name, ann.length)) if rest == "static" else 1
+        frames = max(1, held[obj.name].start if obj.name in held else ann.length) if rest == "static" else 1
         if not (in_box(ep.point_cloud[:frames, :, :3], obj.box) & valid[:frames]).any():
             where = "first frame" if frames == 1 else f"frames before the grasp (0-{frames - 1})"
             raise InputError(
@@ -80,16 +94,36 @@ def _check_boxes_hold_points(ann: Annotation, ep, rest: str, spec_path: Path | s
             )
 
 
-def _grasp_frame(ep, start: int, end: int, spec_path: Path | str, i: int) -> int:
-    """The first frame of ``[start, end)`` at which the gripper is closed (``rest: static`` needs it)."""
-    if ep.gripper is None:
-        raise InputError(
-            spec_path, f"stages.{i}.grasp", "required with rest: static (the source has no gripper signal)"
-        )
-    try:
-        close, _ = gripper_events(ep.gripper[start:end])
-    except ValueError as err:
-        raise InputError(
-            spec_path, f"stages.{i}.grasp", f"cannot find the grasp in frames [{start}, {end}): {err}"
-        ) from None
-    return start + close
+def _contact(ep, st: StageSpec, start: int, end: int, spec_path: Path | str, i: int) -> dict:
+    """How a ``rest: static`` skill on a manipulated object holds it: ``contact``, ``grasp_frame`` and
+    ``release_frame`` of its ``Stage``. Given ones are kept; a missing grasp is the first frame of the
+    stage the gripper is closed (none: a push), a missing release the first frame after the grasp it is
+    open again (none: carried to the end)."""
+    if st.contact == "push":
+        return {"contact": "push"}
+    grasp, release = st.grasp, st.release
+    if grasp is None:
+        if ep.gripper is None:
+            raise InputError(
+                spec_path,
+                f"stages.{i}.grasp",
+                "required with rest: static (the source has no gripper signal): give grasp: <frame>, "
+                "or contact: push for a skill that does not grasp",
+            )
+        try:
+            grasp = start + gripper_events(ep.gripper[start:end])[0]
+        except ValueError as err:
+            if st.contact == "grasp":
+                raise InputError(
+                    spec_path, f"stages.{i}.grasp", f"cannot find the grasp in frames [{start}, {end}): {err}"
+                ) from None
+            return {"contact": "push"}
+    if release is None and ep.gripper is not None:
+        release = _reopens(ep.gripper, grasp)
+    return {"contact": "grasp", "grasp_frame": grasp, "release_frame": release}
+
+
+def _reopens(gripper: np.ndarray, grasp: int) -> int | None:
+    """The first frame after ``grasp`` at which the gripper is open again (None: it never is)."""
+    opened = np.flatnonzero(~closed_frames(gripper)[grasp:])
+    return grasp + int(opened[0]) if opened.size else None

@@ -1,9 +1,21 @@
-"""A scene fused over every source frame, to fill in what one source frame's camera never saw.
+"""A scene fused over the source's frames, to fill in what one source frame's camera never saw.
 
-The static scene is the union of every frame's STATIC points (voxel-thinned); each object's cloud is
-the union of its points over the frames before it is attached. At a generated frame these are moved
-like their segments (the scene stays, free objects move with their placement) and offered to VAO with
-the frame's own points, so a generated viewpoint sees surfaces that other source frames observed.
+Every part of the scene is fused only over the frames in which it is in one state, and offered only at
+generated frames in that state, so a fused cloud holds nothing the camera could not see at that moment:
+
+- the static scene: every frame's ``STATIC`` points, at every frame;
+- object ``k`` at rest: its points over each run of frames in which it rests in the source (before it is
+  carried; a pushed object before and after each push, not while it moves), offered within that run;
+- object ``k`` set down: its points from its release on, offered from its release on.
+
+The robot's points (``ROBOT``: the gripper and what it carries) are never fused. A part keeps one point
+per ``FUSED_VOXEL_M`` voxel, and only voxels observed in at least ``MIN_FRAMES`` of its frames (or all of
+them, in a shorter run): a surface at rest is seen at the same place frame after frame, while points
+labelled at rest that in truth move (a box drawn too tight leaves part of a carried object outside it)
+sweep through space and are left out. At a generated frame each part moves like its segment and is
+offered to VAO with the frame's own points (z-buffered, so a fused surface behind a nearer one stays
+hidden); each point keeps the spacing of its part's sampling, which sizes its footprint in the depth
+buffer.
 """
 
 from __future__ import annotations
@@ -13,50 +25,85 @@ import dataclasses
 import numpy as np
 
 from schemas.annotation import Annotation
-from umigen.generation.segments import OBJECT, STATIC
+from umigen.generation.segments import STATIC, carries, moving_spans, released, resting
 from umigen.generation.sources import SourceEpisode
-from umigen.geometry import voxel_downsample_indices
+from umigen.generation.vao import Surfels
+from umigen.geometry import apply
 
 FUSED_VOXEL_M = 0.005
+MIN_FRAMES = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class FusedPart:
+    """Points (P, 6) of segment ``segment``, offered at generated frames ``[start, end)``, and how they
+    sample their surfaces."""
+
+    points: np.ndarray
+    segment: int
+    start: int
+    end: int
+    surfels: Surfels
 
 
 @dataclasses.dataclass(frozen=True)
 class FusedScene:
-    """Static points (S, 6) and per object (O_k, 6) with the frame from which object k is attached."""
+    parts: list[FusedPart]
 
-    static: np.ndarray
-    objects: list[np.ndarray]
-    attach: list[int]
-
-    def at(self, t: int, M_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Fused points at frame ``t`` for B variants with segment motions ``M_t`` (B, S, 4, 4):
-        xyz (B, P, 3) and rgb (P, 3)."""
-        parts = [(self.static, STATIC)]
-        parts += [(obj, OBJECT + k) for k, obj in enumerate(self.objects) if t < self.attach[k]]
-        xyz = np.concatenate(
-            [
-                np.einsum("bij,pj->bpi", M_t[:, s, :3, :3], pts[:, :3]) + M_t[:, None, s, :3, 3]
-                for pts, s in parts
-            ],
-            axis=1,
-        )
-        return xyz, np.concatenate([pts[:, 3:] for pts, _ in parts])
+    def at(self, t: int, M_t: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, Surfels]]:
+        """The parts valid at frame ``t`` for B variants with segment motions ``M_t`` (B, S, 4, 4): per
+        part, xyz (B, P, 3), rgb (P, 3) and its surfels."""
+        return [
+            (apply(M_t[:, p.segment], p.points[:, :3]), p.points[:, 3:], p.surfels)
+            for p in self.parts
+            if p.start <= t < p.end
+        ]
 
 
-def _thin(points: np.ndarray) -> np.ndarray:
-    return points[voxel_downsample_indices(points[:, :3], FUSED_VOXEL_M)]
+def steady_points(points: np.ndarray, frame_of: np.ndarray, min_frames: int) -> np.ndarray:
+    """One point (the first) of each ``FUSED_VOXEL_M`` voxel of ``points`` (P, 6) observed in at least
+    ``min_frames`` distinct frames (``frame_of`` (P,): each point's frame)."""
+    if len(points) == 0:
+        return points
+    keys = np.floor(points[:, :3] / FUSED_VOXEL_M).astype(np.int64)
+    _, first, voxel = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    voxel = voxel.reshape(-1)
+    seen = np.unique(np.stack([voxel, frame_of], axis=1), axis=0)[:, 0]
+    steady = np.bincount(seen, minlength=len(first)) >= min_frames
+    return points[np.sort(first[steady])]
 
 
-def fused_scene(
-    ann: Annotation, src: SourceEpisode, labels: np.ndarray, attach: dict[str, int]
-) -> FusedScene:
+def _runs(start: int, end: int, gaps: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """``[start, end)`` less the ``gaps``, as maximal runs."""
+    out, at = [], start
+    for g0, g1 in sorted(gaps):
+        if g0 > at:
+            out.append((at, min(g0, end)))
+        at = max(at, g1)
+    if at < end:
+        out.append((at, end))
+    return [(a, b) for a, b in out if a < b]
+
+
+def fused_scene(ann: Annotation, src: SourceEpisode, labels: np.ndarray, rest: str) -> FusedScene:
+    """The parts of the module docstring for a source with segment ``labels`` (T, N)."""
     cloud = src.episode.point_cloud.astype(np.float64)
     T, N = cloud.shape[:2]
     valid = np.arange(N)[None, :] < src.episode.point_count[:, None]
-    static = _thin(cloud[(labels == STATIC) & valid])
-    objects, starts = [], []
+    K = len(ann.objects)
+    held = carries(ann, rest)
+
+    def part(segment: int, start: int, end: int) -> FusedPart:
+        mask = (labels[start:end] == segment) & valid[start:end]
+        frame_of = np.nonzero(mask)[0]
+        points = steady_points(cloud[start:end][mask], frame_of, min(MIN_FRAMES, end - start))
+        return FusedPart(points, segment, start, end, Surfels.of(points[:, :3]))
+
+    parts = [part(STATIC, 0, T)]
     for k, obj in enumerate(ann.objects):
-        until = attach.get(obj.name, T)
-        objects.append(_thin(cloud[:until][(labels[:until] == OBJECT + k) & valid[:until]]))
-        starts.append(until)
-    return FusedScene(static=static, objects=objects, attach=starts)
+        carry = held.get(obj.name)
+        rest_end = carry.start if carry is not None else T
+        parts += [part(resting(k), a, b) for a, b in _runs(0, rest_end, moving_spans(ann, obj.name))]
+        if carry is not None and carry.released_within(T):
+            parts.append(part(released(k, K), carry.end, T))
+    return FusedScene([p for p in parts if len(p.points)])

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from schemas.annotation import Annotation, AnnotationSet
+from schemas.annotation import Annotation, AnnotationSet, Box
 from schemas.camera import Intrinsics
 from schemas.episode import Episode
 from schemas.errors import InputError
@@ -20,9 +20,10 @@ from schemas.generation import GenerationSpec
 from umigen.generation.annotate import annotation_from_spec
 from umigen.generation.sources import ReadEpisodes, SourceEpisode, load_sources
 from umigen.generation.synthesize import generate_variants
-from umigen.generation.variants import Variant, expand_variants
+from umigen.generation.variants import Variant, expand_variants, object_offsets
 from umigen.io.yaml_model import read_yaml_model
 from umigen.segmentation.auto import auto_annotation
+from umigen.segmentation.gripper import gripper_box_from_views
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,13 +100,48 @@ def load_job(
         unknown = [n for n in placement if n not in names]
         if unknown:
             raise InputError(spec_path, f"placements.{i}", f"unknown object {unknown[0]!r} (known: {names})")
-    job = GenerationJob(spec, spec_path, spec_hash(spec), sources, annotations, expand_variants(spec, names))
+    job = GenerationJob(spec, spec_path, spec_hash(spec), sources, annotations, expand_variants(spec))
     _check_generable(job)
     return job
 
 
 def annotate_sources(spec: GenerationSpec, sources: list[SourceEpisode], spec_path: Path) -> list[Annotation]:
-    """One annotation per source: by hand (objects + stages), from a saved file, or automatic."""
+    """One annotation per source (by hand, from a saved file, or automatic), with the gripper's
+    camera-frame box where generation needs it (``with_gripper``)."""
+    annotations = _annotations(spec, sources, spec_path)
+    return [with_gripper(spec, s, a, spec_path) for s, a in zip(sources, annotations, strict=True)]
+
+
+def with_gripper(spec: GenerationSpec, src: SourceEpisode, ann: Annotation, spec_path: Path) -> Annotation:
+    """``ann`` holding the gripper's camera-frame box when ``rest: static`` meets a wrist camera (there the
+    gripper's points stay fixed in the camera frame): the spec's ``gripper_box_cam``, else the
+    annotation's, else found in the source (``umigen.segmentation.gripper``)."""
+    if spec.rest != "static" or not src.wrist:
+        return ann
+    if spec.gripper_box_cam is not None:
+        return ann.model_copy(update={"gripper_box_cam": Box.from_corners(spec.gripper_box_cam)})
+    if ann.gripper_box_cam is not None:
+        return ann
+    ep = src.episode
+    if src.T_base_cam is None:
+        raise InputError(
+            spec_path,
+            "gripper_box_cam",
+            f"rest: static with a wrist camera needs the gripper's points: give gripper_box_cam (camera "
+            f"frame), or a source whose camera poses are known (episode {ep.meta.episode_id} has none)",
+        )
+    try:
+        box = gripper_box_from_views(src.points_cam(), ep.point_count, src.T_base_cam, ep.gripper)
+    except ValueError as err:
+        raise InputError(
+            spec_path,
+            "gripper_box_cam",
+            f"not given, and the gripper cannot be found in episode {ep.meta.episode_id}: {err}",
+        ) from None
+    return ann.model_copy(update={"gripper_box_cam": box})
+
+
+def _annotations(spec: GenerationSpec, sources: list[SourceEpisode], spec_path: Path) -> list[Annotation]:
     src = spec.annotation
     if src is None:
         return [annotation_from_spec(spec, i, len(sources), s, spec_path) for i, s in enumerate(sources)]
@@ -158,7 +194,14 @@ def write_annotations(path: Path, annotations: list[Annotation]) -> Path:
 
 def _check_generable(job: GenerationJob) -> None:
     spec, path = job.spec, job.spec_path
-    yawed = any(abs(off[3]) > 0 for v in job.variants for off in v.offsets.values())
+    yawed = False
+    for ann in job.annotations:
+        for v in job.variants:
+            try:
+                offsets = object_offsets(spec, v, ann)
+            except ValueError as err:
+                raise InputError(path, f"placements.{v.placement_id}", str(err)) from None
+            yawed |= any(abs(off[3]) > 0 for off in offsets.values())
     if yawed and spec.action.kind == "delta":
         raise InputError(
             path, "placements", "a yawed placement needs absolute actions (action.kind: absolute)"
@@ -169,9 +212,7 @@ def _check_generable(job: GenerationJob) -> None:
         for i, src in enumerate(job.sources):
             if job.intrinsics(i) is None:
                 raise InputError(path, "vao.intrinsics", "required: the source episodes carry none")
-            cam = spec.vao.camera
-            wrist_known = (cam.T_ee_cam is not None or src.episode.meta.T_ee_cam is not None) and src.oriented
-            if cam.mount == "wrist" and not (wrist_known or src.episode.cam_pose is not None):
+            if src.T_base_cam is None:
                 raise InputError(
                     path, "vao.camera", f"episode {src.episode.meta.episode_id}: wrist camera pose unknown"
                 )

@@ -1,12 +1,26 @@
 """Per-frame segment labels of a source episode's points, computed once and shared by every variant.
 
-Label ``ROBOT`` moves with the robot (``R_t``), ``STATIC`` stays put, ``OBJECT + k`` moves with object
-``k`` (``X_k``). An object is free until its skill stage begins (``rest: robot``: from then on it is part
-of the rest, which moves with the robot, as DemoGen does) or until its grasp frame (``rest: static``:
-from then on its points are found in its first-frame box carried along by the end-effector).
+A point's label names the rigid motion it follows in a generated episode:
+
+- ``ROBOT`` moves with the robot (``R_t``): the gripper's own points and whatever it carries;
+- ``STATIC`` stays put;
+- ``OBJECT + k`` (``resting(k)``) moves with object ``k``'s placement ``X_k``: the object where it rests
+  before it is carried (a target, or an object only pushed, rests there throughout);
+- ``OBJECT + K + k`` (``released(k)``) moves with the robot's motion at object ``k``'s release,
+  ``R_release``: the object set down again keeps the motion it had when the gripper let it go (in a
+  place skill, the target's placement), for the rest of the episode.
+
+``rest: robot`` (DemoGen's third-person case): everything not resting in an object box moves with the
+robot, and an object joins the rest from its skill's first frame. ``rest: static`` (the wrist case): an
+object is carried from its grasp to its release (its points found in its first-frame box carried along by
+the end-effector), set down from its release (found in that box where the gripper left it), and the
+gripper's own points are those in the camera-frame ``gripper_box_cam``, which takes precedence over every
+object box (fingers closing on an object are the robot's, not the object's).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
@@ -18,39 +32,93 @@ from umigen.segmentation.boxes import in_box
 ROBOT, STATIC, OBJECT = 0, 1, 2
 
 
-def attach_frames(ann: Annotation, rest: str) -> dict[str, int]:
-    """Object name → first frame at which it moves with the end-effector (absent: never)."""
-    out = {}
+def resting(k: int) -> int:
+    """The label of object ``k`` at rest."""
+    return OBJECT + k
+
+
+def released(k: int, n_objects: int) -> int:
+    """The label of object ``k`` after its release, of ``n_objects`` objects."""
+    return OBJECT + n_objects + k
+
+
+def num_segments(n_objects: int) -> int:
+    return OBJECT + 2 * n_objects
+
+
+@dataclasses.dataclass(frozen=True)
+class Carry:
+    """Object carried by the end-effector over frames ``[start, end)`` (``end`` = the release frame, or
+    the episode's length when it is never let go)."""
+
+    start: int
+    end: int
+
+    def released_within(self, length: int) -> bool:
+        return self.end < length
+
+
+def carries(ann: Annotation, rest: str) -> dict[str, Carry]:
+    """Object name → when the end-effector carries it (absent: never carried, e.g. a target or a pushed
+    object). ``rest: robot``: from its first skill's start to the end (DemoGen); ``rest: static``: from
+    the grasp frame (else the skill's start) to the release frame (else the end)."""
+    out: dict[str, Carry] = {}
     for stage in ann.stages:
-        if stage.kind == "skill" and ann.object(stage.object).role == "manipulated":
-            frame = (
-                stage.start
-                if rest == "robot"
-                else (stage.grasp_frame if stage.grasp_frame is not None else stage.start)
-            )
-            out.setdefault(stage.object, frame)
+        if stage.kind != "skill" or ann.object(stage.object).role != "manipulated" or stage.object in out:
+            continue
+        if rest == "robot":
+            out[stage.object] = Carry(stage.start, ann.length)
+        elif stage.contact != "push":
+            start = stage.grasp_frame if stage.grasp_frame is not None else stage.start
+            end = stage.release_frame if stage.release_frame is not None else ann.length
+            out[stage.object] = Carry(start, end)
     return out
 
 
-def segment_labels(
-    ann: Annotation, src: SourceEpisode, rest: str, gripper_box_cam: Box | None = None
-) -> np.ndarray:
-    """(T, N) int8 labels of the source cloud's points."""
+def moving_spans(ann: Annotation, name: str) -> list[tuple[int, int]]:
+    """Frame ranges during which object ``name`` moves in the source without being carried: its push
+    skills."""
+    return [
+        (s.start, s.end) for s in ann.stages if s.kind == "skill" and s.object == name and s.contact == "push"
+    ]
+
+
+def carried_mask(src: SourceEpisode, box_frame: int, frames: slice, box: Box) -> np.ndarray:
+    """(F, N) bool: which points of ``frames`` lie in ``box`` (base frame, valid at ``box_frame``) carried
+    along by the end-effector from ``box_frame`` (the box is rigidly attached to the end-effector)."""
+    xyz = src.episode.point_cloud[frames, :, :3].astype(np.float64)
+    T_ee = src.T_base_ee
+    back = T_ee[box_frame] @ invert(T_ee[frames])
+    return in_box(apply(back, xyz), box)
+
+
+def segment_labels(ann: Annotation, src: SourceEpisode, rest: str) -> np.ndarray:
+    """(T, N) int8 labels of the source cloud's points (the module docstring's precedence: object boxes
+    at rest, then released objects, then carried ones, then the gripper box)."""
     ep = src.episode
     xyz = ep.point_cloud[..., :3]
     T, N = xyz.shape[:2]
+    K = len(ann.objects)
     labels = np.full((T, N), ROBOT if rest == "robot" else STATIC, dtype=np.int8)
-    if rest == "static" and gripper_box_cam is not None and ep.point_cloud_cam is not None:
-        labels[in_box(ep.point_cloud_cam[..., :3], gripper_box_cam)] = ROBOT
-    attach = attach_frames(ann, rest)
-    for k in reversed(range(len(ann.objects))):
+    held = carries(ann, rest)
+    for k in reversed(range(K)):
         obj = ann.objects[k]
-        start = attach.get(obj.name, T)
-        labels[:start][in_box(xyz[:start], obj.box)] = OBJECT + k
-        if rest == "static" and start < T:
-            back = src.T_base_ee[start] @ invert(src.T_base_ee[start:])
-            carried = in_box(apply(back, xyz[start:].astype(np.float64)), obj.box)
-            labels[start:][carried] = ROBOT
+        until = held[obj.name].start if obj.name in held else T
+        labels[:until][in_box(xyz[:until], obj.box)] = resting(k)
+    if rest == "static":
+        for k, obj in enumerate(ann.objects):
+            carry = held.get(obj.name)
+            if carry is None:
+                continue
+            if carry.released_within(T):
+                # where the gripper left it: the first-frame box carried from the grasp to the release
+                back = src.T_base_ee[carry.start] @ invert(src.T_base_ee[carry.end])
+                set_down = in_box(apply(back, xyz[carry.end :].astype(np.float64)), obj.box)
+                labels[carry.end :][set_down] = released(k, K)
+            in_hand = carried_mask(src, carry.start, slice(carry.start, carry.end), obj.box)
+            labels[carry.start : carry.end][in_hand] = ROBOT
+        if ann.gripper_box_cam is not None:
+            labels[in_box(src.points_cam(), ann.gripper_box_cam)] = ROBOT
     valid = np.arange(N)[None, :] < ep.point_count[:, None]
     labels[~valid] = STATIC
     return labels

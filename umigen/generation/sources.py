@@ -11,7 +11,7 @@ import numpy as np
 from schemas.episode import Episode
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec
-from umigen.geometry import pose7_to_matrix, rot6d_to_matrix
+from umigen.geometry import apply, invert, pose7_to_matrix, rot6d_to_matrix
 
 
 @dataclasses.dataclass(frozen=True)
@@ -19,13 +19,44 @@ class SourceEpisode:
     """``T_base_ee`` (T, 4, 4) of the source and ``T_pre`` (4, 4), the pose before its first frame.
 
     ``oriented`` says whether the rotations are real (ee_pose or rot6d state) or identity placeholders
-    (a position-only source such as DemoGen's zarr).
+    (a position-only source such as DemoGen's zarr). ``T_base_cam`` (T, 4, 4) is the camera's pose at
+    each source frame when known (``camera_poses``), and ``wrist`` whether the camera rides on the
+    end-effector.
     """
 
     episode: Episode
     T_base_ee: np.ndarray
     T_pre: np.ndarray
     oriented: bool
+    T_base_cam: np.ndarray | None = None
+    wrist: bool = False
+
+    def points_cam(self) -> np.ndarray:
+        """(T, N, 3) the source's points in its camera frame (``point_cloud_cam``, else the base-frame
+        cloud seen from ``T_base_cam``)."""
+        ep = self.episode
+        if ep.point_cloud_cam is not None:
+            return ep.point_cloud_cam[..., :3]
+        if self.T_base_cam is None:
+            raise ValueError(f"episode {ep.meta.episode_id}: the camera pose is unknown")
+        return apply(invert(self.T_base_cam), ep.point_cloud[..., :3].astype(np.float64))
+
+
+def camera_poses(
+    ep: Episode, spec: GenerationSpec, T_base_ee: np.ndarray, oriented: bool
+) -> tuple[np.ndarray | None, bool]:
+    """``(T_base_cam (T, 4, 4) or None, wrist)``: a fixed camera's ``vao.camera.T_base_cam``; a wrist
+    camera's ``T_base_ee @ T_ee_cam`` (the spec's ``T_ee_cam``, else the episode's) when the source's
+    orientations are real, else the episode's recorded ``cam_pose``."""
+    cam = spec.vao.camera
+    if cam is not None and cam.mount == "fixed":
+        return np.broadcast_to(cam.T_base_cam.as_array(), T_base_ee.shape).copy(), False
+    T_ee_cam = cam.T_ee_cam if cam is not None and cam.T_ee_cam is not None else ep.meta.T_ee_cam
+    if T_ee_cam is not None and oriented:
+        return T_base_ee @ T_ee_cam.as_array(), True
+    if ep.cam_pose is not None:
+        return pose7_to_matrix(ep.cam_pose), True
+    return None, cam is not None and cam.mount == "wrist"
 
 
 def _check_dims(ep: Episode, spec: GenerationSpec, spec_path: Path | str) -> None:
@@ -56,7 +87,8 @@ def source_episode(ep: Episode, spec: GenerationSpec, spec_path: Path | str = "<
     if spec.action.kind == "delta":
         a0, a1 = spec.action.position
         T_pre[:3, 3] = (ep.agent_pos[0, lo:hi] - ep.action[0, a0:a1]).astype(np.float32)
-    return SourceEpisode(ep, T_ee, T_pre, oriented)
+    T_base_cam, wrist = camera_poses(ep, spec, T_ee, oriented)
+    return SourceEpisode(ep, T_ee, T_pre, oriented, T_base_cam, wrist)
 
 
 def resolve_uri(uri: str, spec_path: Path | str) -> str:

@@ -6,38 +6,52 @@ computed once and shared by every variant; per variant only rigid motions, a cro
 
 from __future__ import annotations
 
+import functools
+import operator
+
 import numpy as np
 
-from schemas.annotation import Annotation, Box
+from schemas.annotation import Annotation
 from schemas.camera import Intrinsics
 from schemas.episode import Episode, EpisodeMeta, Lineage
 from schemas.generation import GenerationSpec
 from schemas.transform import Transform
 from umigen.generation.fused import fused_scene
 from umigen.generation.plan import robot_motions
-from umigen.generation.segments import OBJECT, ROBOT, STATIC, attach_frames, segment_labels
+from umigen.generation.segments import (
+    ROBOT,
+    carries,
+    num_segments,
+    released,
+    resting,
+    segment_labels,
+)
 from umigen.generation.sources import SourceEpisode
-from umigen.generation.vao import visible_subsets
-from umigen.generation.variants import Variant, object_motion
+from umigen.generation.vao import Surfels, visible_subsets
+from umigen.generation.variants import Variant, box_centre, object_motion, object_offsets
 from umigen.geometry import (
+    apply,
     farthest_point_indices,
     invert,
     matrix_to_pose7,
     matrix_to_rot6d,
-    pose7_to_matrix,
     rot6d_to_matrix,
     voxel_downsample_indices,
 )
 
 
-def segment_motions(R: np.ndarray, X: list[np.ndarray]) -> np.ndarray:
-    """(B, T, 2 + K, 4, 4): per frame, the motion of ROBOT, STATIC and each object's points."""
+def segment_motions(R: np.ndarray, X: list[np.ndarray], releases: list[int | None]) -> np.ndarray:
+    """(B, T, S, 4, 4): per frame, the motion of each segment (``umigen.generation.segments``): ROBOT
+    ``R`` (B, T, 4, 4), STATIC none, object ``k`` at rest ``X[k]`` (B, 4, 4), object ``k`` set down the
+    robot's motion at its release frame ``releases[k]`` (None: never set down)."""
     B, T = R.shape[:2]
-    M = np.empty((B, T, OBJECT + len(X), 4, 4))
+    K = len(X)
+    M = np.broadcast_to(np.eye(4), (B, T, num_segments(K), 4, 4)).copy()
     M[:, :, ROBOT] = R
-    M[:, :, STATIC] = np.eye(4)
     for k, Xk in enumerate(X):
-        M[:, :, OBJECT + k] = Xk[:, None]
+        M[:, :, resting(k)] = Xk[:, None]
+        if releases[k] is not None:
+            M[:, :, released(k, K)] = R[:, releases[k], None]
     return M
 
 
@@ -94,16 +108,13 @@ def generated_actions(src: SourceEpisode, ann: Annotation, R: np.ndarray, spec: 
 
 
 def camera_poses(src: SourceEpisode, R: np.ndarray, spec: GenerationSpec) -> np.ndarray | None:
-    """(B, T, 4, 4) ``T'_base_cam`` of every generated frame, or None when unknown."""
-    cam = spec.vao.camera
-    if cam is not None and cam.mount == "fixed":
-        return np.broadcast_to(cam.T_base_cam.as_array(), (*R.shape[:2], 4, 4))
-    T_ee_cam = cam.T_ee_cam if cam is not None and cam.T_ee_cam is not None else src.episode.meta.T_ee_cam
-    if T_ee_cam is not None and src.oriented:
-        return R @ src.T_base_ee @ T_ee_cam.as_array()
-    if src.episode.cam_pose is not None:
-        return R @ pose7_to_matrix(src.episode.cam_pose)
-    return None
+    """(B, T, 4, 4) ``T'_base_cam`` of every generated frame, or None when unknown: a fixed camera stays;
+    a wrist camera rides with the end-effector, ``R_t @ T_base_cam(t)``."""
+    if src.T_base_cam is None:
+        return None
+    if not src.wrist:
+        return np.broadcast_to(src.T_base_cam, R.shape)
+    return R @ src.T_base_cam
 
 
 def _episode_id(spec: GenerationSpec, src_id: str, v: Variant) -> str:
@@ -122,12 +133,15 @@ def generate_variants(
     ep = src.episode
     intrinsics = spec.vao.intrinsics or ep.meta.intrinsics
     T, N = ep.length, ep.num_points
-    centres = {o.name: (np.asarray(o.box.min) + np.asarray(o.box.max)) / 2 for o in ann.objects}
-    X = [np.stack([object_motion(v.offsets[o.name], centres[o.name]) for v in variants]) for o in ann.objects]
+    offsets = [object_offsets(spec, v, ann) for v in variants]
+    X = [np.stack([object_motion(off[o.name], box_centre(o)) for off in offsets]) for o in ann.objects]
     R = robot_motions(ann, src, {o.name: X[k] for k, o in enumerate(ann.objects)}, spec.replan)
-    M = segment_motions(R, X)
-    grip_box = Box.from_corners(spec.gripper_box_cam) if spec.gripper_box_cam else None
-    labels = segment_labels(ann, src, spec.rest, grip_box)
+    held = carries(ann, spec.rest)
+    releases = [
+        held[o.name].end if o.name in held and held[o.name].released_within(T) else None for o in ann.objects
+    ]
+    M = segment_motions(R, X, releases)
+    labels = segment_labels(ann, src, spec.rest)
     rgb = ep.point_cloud[..., 3:]
     state = _transform_vectors(ep.agent_pos, R, spec.state.position, spec.state.rotation6d, True)
     action = generated_actions(src, ann, R, spec)
@@ -150,12 +164,8 @@ def generate_variants(
     for b, v in enumerate(variants):
         cloud_cam = None
         if T_cam is not None:
-            T_cam_base = invert(T_cam[b])
             cloud_cam = clouds[b].copy()
-            cloud_cam[..., :3] = (
-                np.einsum("tij,tnj->tni", T_cam_base[:, :3, :3], clouds[b, ..., :3])
-                + T_cam_base[:, None, :3, 3]
-            )
+            cloud_cam[..., :3] = apply(invert(T_cam[b]), clouds[b, ..., :3])
             pad = np.arange(clouds.shape[2])[None, :] >= counts[b][:, None]
             cloud_cam[pad] = 0.0
         meta = EpisodeMeta(
@@ -173,7 +183,7 @@ def generate_variants(
             intrinsics=intrinsics or ep.meta.intrinsics,
             T_ee_cam=_ee_cam(spec, ep.meta.T_ee_cam),
             spec_hash=(spec_hashes or {}).get(v.placement_id),
-            placement={k: list(val) for k, val in v.offsets.items()},
+            placement={k: list(val) for k, val in offsets[b].items()},
         )
         out.append(
             Episode(
@@ -229,7 +239,8 @@ def _vao_clouds(
     if intrinsics is None:
         raise ValueError("vao.intrinsics: required (neither the spec nor the source episode gives them)")
     B, T = M.shape[:2]
-    fused = fused_scene(ann, src, labels, attach_frames(ann, spec.rest)) if vao.fill == "fused" else None
+    fused = fused_scene(ann, src, labels, spec.rest) if vao.fill == "fused" else None
+    zbuffer = vao.occlusion == "zbuffer"
     clouds = np.zeros((B, T, n, 6), dtype=np.float32)
     counts = np.zeros((B, T), dtype=np.int32)
     T_cam_base = invert(T_cam)
@@ -238,16 +249,23 @@ def _vao_clouds(
         keep = np.arange(m)
         if vao.sampler == "voxel":
             keep = voxel_downsample_indices(ep.point_cloud[t, :m, :3], vao.voxel_m)
-        rgb = ep.point_cloud[t, keep, 3:]
-        moved = move_points(ep.point_cloud[t, keep, :3][None], labels[t, keep][None], M[:, t, None])[:, 0]
-        col = rgb
-        if fused is not None:
-            extra_xyz, extra_rgb = fused.at(t, M[:, t])
-            moved, col = np.concatenate([moved, extra_xyz], axis=1), np.concatenate([rgb, extra_rgb])
-        R_cb, t_cb = T_cam_base[:, t, :3, :3], T_cam_base[:, t, None, :3, 3]
-        cam = np.einsum("bij,bkj->bki", R_cb, moved) + t_cb
+        xyz = ep.point_cloud[t, keep, :3]
+        moved = [move_points(xyz[None], labels[t, keep][None], M[:, t, None])[:, 0]]
+        colours = [ep.point_cloud[t, keep, 3:]]
+        surfels = [Surfels.of(xyz)] if zbuffer else []
+        for part_xyz, part_rgb, part_surfels in fused.at(t, M[:, t]) if fused is not None else []:
+            moved.append(part_xyz)
+            colours.append(part_rgb)
+            surfels.append(part_surfels)
+        moved, col = np.concatenate(moved, axis=1), np.concatenate(colours)
         subsets = visible_subsets(
-            cam, intrinsics, vao.depth_range_m, vao.occlusion, vao.zbuffer_cell_px, vao.zbuffer_margin_m
+            apply(T_cam_base[:, t], moved),
+            intrinsics,
+            vao.depth_range_m,
+            vao.occlusion,
+            functools.reduce(operator.add, surfels) if surfels else None,
+            vao.zbuffer_cell_px,
+            vao.zbuffer_margin_m,
         )
         for b, vis in enumerate(subsets):
             idx = vis[farthest_point_indices(moved[b, vis], n)]

@@ -2,7 +2,7 @@
 
 from umigen.geometry.camera import deproject_depth, project_points, visible_mask
 from umigen.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
-from umigen.geometry.sampling import farthest_point_indices, voxel_downsample_indices
+from umigen.geometry.sampling import farthest_point_indices, point_neighbours, voxel_downsample_indices
 from umigen.geometry.transforms import (
     apply,
     compose,
@@ -23,6 +23,7 @@ __all__ = [
     "invert",
     "matrix_to_pose7",
     "matrix_to_rot6d",
+    "point_neighbours",
     "pose7_to_matrix",
     "project_points",
     "rot6d_to_matrix",

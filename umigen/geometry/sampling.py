@@ -39,3 +39,21 @@ def voxel_downsample_indices(points: np.ndarray, voxel_m: float) -> np.ndarray:
     flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
     _, first = np.unique(flat, return_index=True)
     return np.sort(first)
+
+
+def point_neighbours(points: np.ndarray, k: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """``(distance (M, k) float64, index (M, k) int64)`` of each point's ``k`` nearest other points of
+    ``points`` (M, 3), nearest first; a cloud of ``k`` points or fewer pads with the point itself at
+    distance inf."""
+    from scipy.spatial import cKDTree
+
+    m = len(points)
+    if m == 0:
+        return np.zeros((0, k)), np.zeros((0, k), dtype=np.int64)
+    dist, idx = cKDTree(points[:, :3]).query(points[:, :3], k=min(k + 1, m))
+    dist, idx = dist.reshape(m, -1)[:, 1:], idx.reshape(m, -1)[:, 1:]
+    if dist.shape[1] < k:
+        fill = k - dist.shape[1]
+        dist = np.concatenate([dist, np.full((m, fill), np.inf)], axis=1)
+        idx = np.concatenate([idx, np.repeat(np.arange(m)[:, None], fill, axis=1)], axis=1)
+    return dist, idx.astype(np.int64)

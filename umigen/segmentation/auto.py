@@ -29,15 +29,21 @@ BOX_MARGIN_M = 0.01
 FINGER_RADIUS_M = 0.06
 
 
-def gripper_events(
-    gripper: np.ndarray, closed_when: Literal["low", "high"] = "low"
-) -> tuple[int, int | None]:
-    """``(close, open)``: the first frame the gripper is closed after being open, then open again."""
+def closed_frames(gripper: np.ndarray, closed_when: Literal["low", "high"] = "low") -> np.ndarray:
+    """(T,) bool: the frames the gripper is closed, its signal on the ``closed_when`` side of the middle
+    of its range. Raises ``ValueError`` when the signal never changes."""
     g = np.asarray(gripper, dtype=np.float64)
     span = g.max() - g.min()
     if span <= 0:
         raise ValueError("the gripper never changes: no grasp to annotate")
-    closed = (g - g.min()) / span < 0.5 if closed_when == "low" else (g - g.min()) / span > 0.5
+    return (g - g.min()) / span < 0.5 if closed_when == "low" else (g - g.min()) / span > 0.5
+
+
+def gripper_events(
+    gripper: np.ndarray, closed_when: Literal["low", "high"] = "low"
+) -> tuple[int, int | None]:
+    """``(close, open)``: the first frame the gripper is closed after being open, then open again."""
+    closed = closed_frames(gripper, closed_when)
     first_open = int(np.argmax(~closed))
     if closed[first_open]:
         raise ValueError("the gripper is never open")
@@ -118,7 +124,9 @@ def detect_stages(
     stages = []
     if s1 > 0:
         stages.append(Stage(kind="motion", start=0, end=s1))
-    stages.append(Stage(kind="skill", start=s1, end=e1, object=obj.name, grasp_frame=close))
+    stages.append(
+        Stage(kind="skill", start=s1, end=e1, object=obj.name, grasp_frame=close, release_frame=open_)
+    )
     if e1 < T and len(objects) > 1 and open_ is not None:
         tgt = objects[1]
         tc = (np.asarray(tgt.box.min) + np.asarray(tgt.box.max)) / 2

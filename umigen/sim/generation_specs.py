@@ -24,6 +24,13 @@ from umigen.sim.spec import DEPTH_RANGE_M
 
 PLACED: dict[str, tuple[str, float]] = {"Lift": ("cube", 0.05), "PickPlaceCan": ("can", 0.03)}
 """Task → (the object a placement moves, the half-range of its x and y offsets in m)."""
+VAO_VARIANTS: dict[str, dict[str, Any] | None] = {
+    "off": None,
+    "on": {},
+    "zbuffer": {"occlusion": "zbuffer"},
+    "fused": {"occlusion": "zbuffer", "fill": "fused"},
+}
+"""The VAO settings compared on simulated demos: off, on (the paper's crop), + z-buffer, + fused fill."""
 REPLAY_EXTRAS = ("object_poses", "joint_pos")
 """Extras of a source episode its generated episodes carry, to rebuild the scene for a replay."""
 LIFT_APPROACH_M = 0.08
@@ -39,14 +46,18 @@ def random_placements(task: str, n: int, seed: int = 0) -> list[dict[str, list[f
 
 
 def generation_spec(
-    episode: Episode, dataset: str, placements: list[dict[str, list[float]]], vao: bool
+    episode: Episode, dataset: str, placements: list[dict[str, list[float]]], vao: str
 ) -> dict[str, Any]:
-    """A spec (as YAML-ready data) generating ``placements`` from ``episode``, stored in ``dataset``."""
+    """A spec (as YAML-ready data) generating ``placements`` from ``episode``, stored in ``dataset``, with
+    the VAO settings ``VAO_VARIANTS[vao]``; its name is ``<task>-vao-<vao>``."""
     _placed(episode.meta.task)
+    if vao not in VAO_VARIANTS:
+        raise ValueError(f"unknown VAO variant {vao!r}; known: {sorted(VAO_VARIANTS)}")
     build = lift_parts if episode.meta.task == "Lift" else can_parts
     objects, stages = build(episode)
+    options = VAO_VARIANTS[vao]
     return {
-        "name": f"{episode.meta.task.lower()}-vao{int(vao)}",
+        "name": f"{episode.meta.task.lower()}-vao-{vao}",
         "source": {"uri": dataset, "format": "lance", "episodes": [episode.meta.episode_id]},
         "state": {"position": [0, 3], "rotation6d": [3, 9]},
         "action": {"position": [0, 3], "rotation6d": [3, 9], "kind": "absolute"},
@@ -56,19 +67,26 @@ def generation_spec(
         "placements": placements,
         "points": episode.num_points,
         "vao": {
-            "enabled": vao,
+            "enabled": options is not None,
             "intrinsics": episode.meta.intrinsics.model_dump(),
             "camera": {"mount": "wrist", "T_ee_cam": episode.meta.T_ee_cam.matrix},
             "depth_range_m": list(DEPTH_RANGE_M),  # the range replays are scored with
+            **(options or {}),
         },
     }
+
+
+def vao_variant(episode: Episode) -> str:
+    """The VAO variant a generated episode was made with (its spec name's suffix)."""
+    return episode.meta.episode_id.split("-vao-")[1].split("-")[0]
 
 
 def lift_parts(episode: Episode) -> tuple[list[dict], list[dict]]:
     """Lift's objects and stages: approach, then a skill on the cube."""
     cube = episode.extras["object_poses"][0, 0, :3]
     close, _ = gripper_events(episode.gripper)
-    box = _box(cube, (-0.035, -0.035, -0.015), (0.035, 0.035, 0.04))
+    # from below the table's crop: the cube settles ~1 cm after frame 0, and its sides must stay inside
+    box = _box(cube, (-0.035, -0.035, -0.04), (0.035, 0.035, 0.04))
     stages = [
         {"kind": "motion", "until": _approach_start(episode, cube, close, LIFT_APPROACH_M)},
         {"kind": "skill", "object": "cube"},

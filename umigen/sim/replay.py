@@ -9,9 +9,12 @@ At every frame t, before action t, the replayed wrist view is rendered and compa
 cloud ``point_cloud[t]`` (base frame): ``nn_distance_m[t]`` (symmetric mean nearest-neighbour distance
 to the rendered, equally sampled cloud) and ``unseen_share[t]`` (share of the episode's points the
 replayed camera could not see; see ``umigen.sim.fidelity``). A replay is close to but not bit-exact
-(the scene is rebuilt from float32 poses), and two farthest-point samplings of nearly the same surface
-differ, so ``nn_distance_m`` has a floor of about 0.1–4 mm (larger for wider views, e.g. PickPlaceCan's
-bins) even for an episode replayed as recorded.
+(the scene is rebuilt from float32 poses), so ``nn_distance_m`` has a floor of about 0.1–4 mm
+(larger for wider views, e.g. PickPlaceCan's bins) even for an episode replayed as recorded, where the
+same rendering gives the same farthest-point sample. Two independent samplings of the same surface
+differ by more: ``resampled_nn_m[t]`` is the distance between the rendered cloud and another
+farthest-point sample of the same rendered view (started elsewhere), the floor of any cloud made from
+other views, as a generated one is.
 """
 
 from __future__ import annotations
@@ -22,11 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from schemas.episode import Episode
+from umigen.geometry import farthest_point_indices
+from umigen.sim.cameras import CameraFrame, frame_points
 from umigen.sim.env import SimEnv
 from umigen.sim.fidelity import symmetric_nn_distance, unseen_share
 from umigen.sim.parallel import run_jobs
 from umigen.sim.scene import apply_placement, poses_from_array
-from umigen.sim.spec import DEPTH_RANGE_M, task_spec
+from umigen.sim.spec import DEPTH_RANGE_M, TaskSpec, task_spec
 
 
 @dataclass(frozen=True)
@@ -38,6 +43,7 @@ class ReplayResult:
     success: bool
     nn_distance_m: np.ndarray | None = None
     unseen_share: np.ndarray | None = None
+    resampled_nn_m: np.ndarray | None = None
 
 
 def _scene_source(episode: Episode, source: Episode | None) -> Episode:
@@ -68,16 +74,18 @@ def replay_episode(
         env.set_joint_positions(origin.extras["joint_pos"][0].astype(np.float64))
     obs = env.place(poses)
     T = episode.length
-    nn, unseen = np.full(T, np.nan), np.full(T, np.nan)
+    nn, unseen, resampled = np.full(T, np.nan), np.full(T, np.nan), np.full(T, np.nan)
     success = False
     for t in range(T):
         if fidelity:
             generated = episode.point_cloud[t, : episode.point_count[t], :3]
             frame = env.frames["wrist"]
-            nn[t] = symmetric_nn_distance(generated, obs.wrist_cloud[: obs.wrist_count, :3])
+            rendered = obs.wrist_cloud[: obs.wrist_count, :3]
+            nn[t] = symmetric_nn_distance(generated, rendered)
             unseen[t] = unseen_share(
                 generated, frame.T_base_cam, frame.intrinsics, DEPTH_RANGE_M, frame.depth_m
             )
+            resampled[t] = symmetric_nn_distance(resample(frame, spec, len(rendered)), rendered)
         obs, solved = env.step(episode.action[t])
         success |= solved
     return ReplayResult(
@@ -85,7 +93,15 @@ def replay_episode(
         success=success,
         nn_distance_m=nn if fidelity else None,
         unseen_share=unseen if fidelity else None,
+        resampled_nn_m=resampled if fidelity else None,
     )
+
+
+def resample(frame: CameraFrame, spec: TaskSpec, n: int) -> np.ndarray:
+    """(n, 3) another farthest-point sample of the rendered view ``frame``, started halfway through its
+    points rather than at the first."""
+    points, _ = frame_points(frame, spec.workspace_array())
+    return points[farthest_point_indices(points[:, :3], n, start=len(points) // 2), :3]
 
 
 def replay_all(
