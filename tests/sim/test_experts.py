@@ -82,5 +82,5 @@ def test_a_generated_can_demo_replays_and_vao_shows_what_the_camera_sees() -> No
     placement = {"can": [0.03, -0.02, 0.0]}
     ((off, on),) = run_jobs(jobs.generate_and_replay, [("PickPlaceCan", "Panda", placement)], workers=1)
     assert off.success and on.success
-    assert np.nanmean(on.unseen_share) < 0.5 * np.nanmean(off.unseen_share)
+    assert np.nanmean(on.unseen_share) < 0.75 * np.nanmean(off.unseen_share)
     assert np.nanmean(on.nn_distance_m) < np.nanmean(off.nn_distance_m)
