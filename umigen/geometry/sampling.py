@@ -2,7 +2,9 @@
 
 FPS goes through fpsample's ``bucket_fps_kdline_sampling`` (QuickFPS), measured here at 10–11 ms for
 50k → 1024 points against 83 ms for Open3D's legacy ``farthest_point_down_sample`` (``bench/ingest.py``
-prints both). It is exact FPS, deterministic for a fixed start index.
+prints both). It is exact FPS (the textbook algorithm's samples, in its order) from its first sample,
+and deterministic; but fpsample 1.0 reads ``start_idx`` in its k-d tree's order of the points, so the
+first sample is not ``points[start]`` (``tests/geometry`` holds both facts).
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ def _kd_height(n_points: int) -> int:
 
 
 def farthest_point_indices(points: np.ndarray, n: int, start: int = 0) -> np.ndarray:
-    """Indices (n,) int64 of ``n`` farthest-point samples of ``points`` (M, 3), starting from ``start``.
+    """Indices (n,) int64 of ``n`` farthest-point samples of ``points`` (M, 3); ``start`` picks the first
+    sample (deterministically, though not ``points[start]``: see the module docstring).
 
     With ``M <= n`` every index is returned, in order.
     """

@@ -98,8 +98,8 @@ def replay_episode(
 
 
 def resample(frame: CameraFrame, spec: TaskSpec, n: int) -> np.ndarray:
-    """(n, 3) another farthest-point sample of the rendered view ``frame``, started halfway through its
-    points rather than at the first."""
+    """(n, 3) another farthest-point sample of the rendered view ``frame``, from another first sample
+    than the observation's."""
     points, _ = frame_points(frame, spec.workspace_array())
     return points[farthest_point_indices(points[:, :3], n, start=len(points) // 2), :3]
 
