@@ -11,6 +11,7 @@ from schemas.camera import Intrinsics
 from schemas.transform import Transform
 
 Corners = list[list[float]]
+ReplanStyle = Literal["linear", "stepwise", "stepwise-reach"]
 
 
 class SourceSpec(BaseModel):
@@ -244,7 +245,13 @@ class GenerationSpec(BaseModel):
     )
     placements: list[dict[str, Placement]] = Field(min_length=1)
     perturbations: PerturbationSpec = PerturbationSpec()
-    replan: Literal["linear", "stepwise"] = "linear"
+    replan: ReplanStyle = "linear"
+    max_step_m: float | None = Field(
+        default=None,
+        gt=0,
+        description="no generated frame may move the end-effector farther (m); with replan: "
+        "stepwise-reach it defaults to the source's largest step",
+    )
     points: int = Field(default=1024, gt=0)
     vao: VaoSpec = VaoSpec()
     seed: int = 0

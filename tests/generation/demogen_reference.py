@@ -23,7 +23,22 @@ def reference(task: str) -> tuple[dict, dict[str, np.ndarray]]:
 def demogen_spec(task: str, style: str) -> GenerationSpec:
     """The spec of DemoGen's grid run on ``task`` with replanning ``style`` (linear | stepwise)."""
     ref, out = reference(task)
-    frames = ref["parsing_frames"]
+    per_source = len(out["all_episode_ends"]) // ref["source"]["n_episodes"]
+    return spec_for(
+        task,
+        style,
+        ref["parsing_frames"],
+        out["all_object_trans"][:per_source],
+        out["all_target_trans"][:per_source],
+    )
+
+
+def spec_for(
+    task: str, style: str, frames: dict[str, int], object_trans: np.ndarray, target_trans: np.ndarray
+) -> GenerationSpec:
+    """A spec doing what DemoGen does on ``task`` with stages starting at ``frames`` (DemoGen's
+    ``parsing_frames``) and one placement per row of ``object_trans`` / ``target_trans`` (n, 3)."""
+    ref, _ = reference(task)
     stages = []
     for i, name in enumerate(STAGE_ORDER):
         until = frames[STAGE_ORDER[i + 1]] if i + 1 < len(STAGE_ORDER) else None
@@ -39,13 +54,9 @@ def demogen_spec(task: str, style: str) -> GenerationSpec:
         }
         for role in ("object", "target")
     ]
-    n_src = ref["source"]["n_episodes"]
-    per_source = len(out["all_episode_ends"]) // n_src
     placements = [
         {"object": list(map(float, o)), "target": list(map(float, t))}
-        for o, t in zip(
-            out["all_object_trans"][:per_source], out["all_target_trans"][:per_source], strict=True
-        )
+        for o, t in zip(object_trans, target_trans, strict=True)
     ]
     return GenerationSpec.model_validate(
         {

@@ -10,6 +10,7 @@ import hashlib
 import json
 from pathlib import Path
 
+import numpy as np
 from pydantic import ValidationError
 
 from schemas.annotation import Annotation, AnnotationSet, Box
@@ -18,9 +19,10 @@ from schemas.episode import Episode
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec
 from umigen.generation.annotate import annotation_from_spec
+from umigen.generation.plan import frame_steps, robot_motions, source_steps
 from umigen.generation.sources import ReadEpisodes, SourceEpisode, load_sources
 from umigen.generation.synthesize import generate_variants
-from umigen.generation.variants import Variant, expand_variants, object_offsets
+from umigen.generation.variants import Variant, expand_variants, object_motions, object_offsets
 from umigen.io.yaml_model import read_yaml_model
 from umigen.segmentation.auto import auto_annotation
 from umigen.segmentation.gripper import gripper_box_from_views
@@ -102,6 +104,7 @@ def load_job(
             raise InputError(spec_path, f"placements.{i}", f"unknown object {unknown[0]!r} (known: {names})")
     job = GenerationJob(spec, spec_path, spec_hash(spec), sources, annotations, expand_variants(spec))
     _check_generable(job)
+    _check_steps(job)
     return job
 
 
@@ -215,4 +218,30 @@ def _check_generable(job: GenerationJob) -> None:
             if src.T_base_cam is None:
                 raise InputError(
                     path, "vao.camera", f"episode {src.episode.meta.episode_id}: wrist camera pose unknown"
+                )
+
+
+def _check_steps(job: GenerationJob) -> None:
+    """With ``max_step_m`` (any replan) or ``replan: stepwise-reach`` (default limit: each source's
+    largest step), no generated frame may move the end-effector farther than the limit."""
+    spec = job.spec
+    if spec.max_step_m is None and spec.replan != "stepwise-reach":
+        return
+    for src, ann in zip(job.sources, job.annotations, strict=True):
+        limit = spec.max_step_m if spec.max_step_m is not None else float(source_steps(src).max())
+        for pid in range(len(spec.placements)):
+            variants = [v for v in job.variants if v.placement_id == pid]
+            X = object_motions(ann, [object_offsets(spec, v, ann) for v in variants])
+            R = robot_motions(ann, src, X, spec.replan)
+            steps = frame_steps(R, src)
+            if steps.max() > limit + 1e-9:
+                b, t = np.unravel_index(np.argmax(steps), steps.shape)
+                k, stage = next((k, s) for k, s in enumerate(ann.stages) if s.start <= t < s.end)
+                allowed = "max_step_m" if spec.max_step_m is not None else "the source's largest step"
+                raise InputError(
+                    job.spec_path,
+                    f"placements.{pid}",
+                    f"episode {src.episode.meta.episode_id}, perturbation {variants[b].perturbation_id}: "
+                    f"stage {k} ({stage.kind}) moves the end-effector {steps[b, t] * 1000:.1f} mm into "
+                    f"frame {t}, more than the {limit * 1000:.1f} mm allowed ({allowed})",
                 )

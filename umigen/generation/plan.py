@@ -6,68 +6,82 @@
   rotations, and ``R_t`` carries each source pose onto the plan;
 - a trailing motion stage (no skill after it) keeps the last stage's motion.
 
-Replanning styles, as DemoGen (``demogen.py``, ``two_stage_augment``) defines them for a segment of
-``N`` frames and displacement ``D``:
-- ``linear``: ``N`` equal steps ``D / N``;
-- ``stepwise``: ``int(round(|D_z|, 3) / 0.015)`` vertical steps of 0.015 m and ``D_xy`` spread over the
-  remaining frames; the first motion moves in xy first, later ones move vertically first. DemoGen
-  drops the vertical remainder; here it is added to the last vertical step so the plan reaches the goal.
+A first motion stage starts from the pose before the episode (``SourceEpisode.T_pre``: delta actions,
+frame 0 is already one step); a source with absolute actions has none, so its frame 0 is the start
+pose itself and the plan takes one step fewer.
+
+Replanning styles, for a segment of ``N`` steps and displacement ``D``:
+- ``linear``: ``N`` equal steps ``D / N`` (DemoGen's ``use_linear_interpolation``);
+- ``stepwise``: DemoGen's (``demogen.py``, ``two_stage_augment``) exactly: ``int(round(|D_z|, 3) /
+  0.015)`` vertical steps of 0.015 m and ``D_xy`` spread over the remaining frames, the first motion
+  moving in xy first and later ones vertically first. It need not reach the goal: the vertical
+  remainder is dropped, and so is the xy move when the vertical steps take every frame;
+- ``stepwise-reach``: the same shape, reaching the goal: ``ceil(|D_z| / 0.015)`` equal vertical steps
+  (fewer when the frames run short, leaving one for xy), xy over the rest.
 """
 
 from __future__ import annotations
 
-from typing import Literal
+import math
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from schemas.annotation import Annotation
+from schemas.generation import ReplanStyle
 from umigen.generation.sources import SourceEpisode
 
 Z_STEP_M = 0.015
+NO_MOVE_M = 1e-9
+"""Displacements below this (float noise of composed transforms) are no move."""
 
 
-def stepwise_positions(D: np.ndarray, n: int, xy_first: bool) -> np.ndarray:
-    """(n, 3) cumulative offsets from the start for displacement ``D`` (3,), DemoGen's stepwise style:
-    z in ``Z_STEP_M`` steps, then xy in equal steps (``xy_first``: the other way round). Unlike
-    DemoGen, when the z steps alone would take every frame, the last frame is left for xy, so the
-    plan always ends at ``D`` (DemoGen's dropped the xy move)."""
-    steps: list[np.ndarray] = []
-    n_z = 0
+def stepwise_steps(D: np.ndarray, n: int, xy_first: bool) -> np.ndarray:
+    """(n, 3) DemoGen's stepwise steps for displacement ``D`` (3,): rounded-to-mm ``D_z`` in whole
+    ``Z_STEP_M`` steps (remainder dropped), then ``D_xy`` in equal steps over the frames left (none
+    left: dropped); ``xy_first`` reverses the order."""
+    steps = []
+    n_xy = n
     if D[2] != 0:
-        dz_rounded = np.sign(D[2]) * np.round(abs(D[2]), 3)
-        n_z = min(int(abs(dz_rounded) / Z_STEP_M), n - 1 if np.any(D[:2] != 0) else n)
-        z_steps = np.zeros((n_z, 3))
-        z_steps[:, 2] = np.sign(D[2]) * Z_STEP_M
-        if n_z:
-            z_steps[-1, 2] += D[2] - n_z * np.sign(D[2]) * Z_STEP_M
-        steps.append(z_steps)
-    n_xy = n - n_z
+        n_z = int(np.round(abs(D[2]), 3) / Z_STEP_M)
+        steps += [np.array([0.0, 0.0, np.sign(D[2]) * Z_STEP_M])] * n_z
+        n_xy -= n_z
     if n_xy > 0:
-        xy = np.zeros((n_xy, 3))
-        xy[:, :2] = D[:2] / n_xy
-        steps.append(xy)
+        steps += [np.array([D[0] / n_xy, D[1] / n_xy, 0.0])] * n_xy
     if xy_first:
         steps.reverse()
-    plan = np.concatenate(steps, axis=0) if steps else np.zeros((n, 3))
-    if n_z == 0 and D[2] != 0:
-        plan[:, 2] += D[2] / n
-    return np.cumsum(plan, axis=0)
+    return np.array(steps[:n]).reshape(n, 3)
 
 
-def _plan(start: np.ndarray, goal: np.ndarray, n: int, style: str, xy_first: bool) -> np.ndarray:
-    """(B, n, 3) planned positions after each of the ``n`` frames, from ``start`` to ``goal`` (B, 3)."""
+def reaching_steps(D: np.ndarray, n: int, xy_first: bool) -> np.ndarray:
+    """(n, 3) steps summing to ``D`` (3,) in DemoGen's stepwise shape: ``D_z`` in ``ceil(|D_z| /
+    Z_STEP_M)`` equal vertical steps (at most ``n``, or ``n - 1`` when there is an xy move), ``D_xy`` in
+    equal steps over the other frames (with ``D_z`` too when no frame is left for it alone)."""
+    if n == 0:
+        return np.zeros((0, 3))
+    has_xy = math.hypot(D[0], D[1]) > NO_MOVE_M
+    n_z = 0 if abs(D[2]) <= NO_MOVE_M else min(math.ceil(abs(D[2]) / Z_STEP_M - 1e-9), n - has_xy)
+    z_steps = np.zeros((n_z, 3))
+    z_steps[:, 2] = D[2] / max(n_z, 1)
+    xy_steps = np.zeros((n - n_z, 3))
+    xy_steps[:, :2] = D[:2] / max(n - n_z, 1)
+    if n_z == 0:
+        xy_steps[:, 2] = D[2] / n
+    parts = [xy_steps, z_steps] if xy_first else [z_steps, xy_steps]
+    return np.concatenate(parts)
+
+
+def _offsets(D: np.ndarray, n: int, style: ReplanStyle, xy_first: bool) -> np.ndarray:
+    """(B, n, 3) the plan's positions after each of its ``n`` steps, relative to its start, for the
+    displacements ``D`` (B, 3)."""
     if style == "linear":
-        frac = np.arange(1, n + 1) / n
-        return start[:, None] + frac[None, :, None] * (goal - start)[:, None]
-    return np.stack([s + stepwise_positions(g - s, n, xy_first) for s, g in zip(start, goal, strict=True)])
+        return (np.arange(1, n + 1) / max(n, 1))[None, :, None] * D[:, None]
+    steps = stepwise_steps if style == "stepwise" else reaching_steps
+    return np.stack([np.cumsum(steps(d, n, xy_first), axis=0) for d in D])
 
 
 def robot_motions(
-    ann: Annotation,
-    src: SourceEpisode,
-    X: dict[str, np.ndarray],
-    style: Literal["linear", "stepwise"],
+    ann: Annotation, src: SourceEpisode, X: dict[str, np.ndarray], style: ReplanStyle
 ) -> np.ndarray:
     """``R`` (B, T, 4, 4) for ``B`` variants whose object motions are ``X[name]`` (B, 4, 4)."""
     B = next(iter(X.values())).shape[0]
@@ -83,12 +97,15 @@ def robot_motions(
             R[:, s:e] = prev[:, None]
         else:
             nxt = X[ann.stages[k + 1].object]
-            before = T_ee[s - 1] if s > 0 else src.T_pre
+            at_start = s == 0 and src.T_pre is None  # frame 0 is the start pose itself
+            before = T_ee[s - 1] if s > 0 else (T_ee[0] if at_start else src.T_pre)
             start = (prev @ before)[:, :3, 3]
             goal = (nxt @ T_ee[e - 1])[:, :3, 3]
-            n = e - s
-            plan = _plan(start, goal, n, style, xy_first=first_motion)
-            frac = np.arange(1, n + 1) / n
+            n = e - s - at_start
+            plan = start[:, None] + _offsets(goal - start, n, style, xy_first=first_motion)
+            if at_start:
+                plan = np.concatenate([start[:, None], plan], axis=1)
+            frac = (np.arange(e - s) + 1 - at_start) / max(n, 1)
             for b in range(B):
                 ends = Rotation.from_matrix(np.stack([prev[b, :3, :3], nxt[b, :3, :3]]))
                 rot = Slerp([0.0, 1.0], ends)(frac).as_matrix()
@@ -98,3 +115,17 @@ def robot_motions(
             first_motion = False
         prev = R[:, e - 1]
     return R
+
+
+def frame_steps(R: np.ndarray, src: SourceEpisode) -> np.ndarray:
+    """(B, T) how far (m) the end-effector moves into each frame of the ``B`` generated episodes with
+    robot motions ``R`` (B, T, 4, 4): frame ``t`` from frame ``t - 1``, frame 0 from the pose before
+    the episode (0 when frame 0 is the start pose itself)."""
+    p = (R @ src.T_base_ee)[..., :3, 3]
+    before = p[:, :1] if src.T_pre is None else np.broadcast_to(src.T_pre[:3, 3], p[:, :1].shape)
+    return np.linalg.norm(np.diff(np.concatenate([before, p], axis=1), axis=1), axis=-1)
+
+
+def source_steps(src: SourceEpisode) -> np.ndarray:
+    """(T,) how far (m) the source's end-effector moves into each of its frames (``frame_steps``)."""
+    return frame_steps(np.broadcast_to(np.eye(4), (1, len(src.T_base_ee), 4, 4)), src)[0]

@@ -16,7 +16,9 @@ from umigen.geometry import apply, invert, pose7_to_matrix, rot6d_to_matrix
 
 @dataclasses.dataclass(frozen=True)
 class SourceEpisode:
-    """``T_base_ee`` (T, 4, 4) of the source and ``T_pre`` (4, 4), the pose before its first frame.
+    """``T_base_ee`` (T, 4, 4) of the source and ``T_pre`` (4, 4), the pose before its first frame:
+    known from a delta action (``agent_pos[0] - action[0]``), None for absolute actions, whose first
+    frame is the start pose itself.
 
     ``oriented`` says whether the rotations are real (ee_pose or rot6d state) or identity placeholders
     (a position-only source such as DemoGen's zarr). ``T_base_cam`` (T, 4, 4) is the camera's pose at
@@ -26,7 +28,7 @@ class SourceEpisode:
 
     episode: Episode
     T_base_ee: np.ndarray
-    T_pre: np.ndarray
+    T_pre: np.ndarray | None
     oriented: bool
     T_base_cam: np.ndarray | None = None
     wrist: bool = False
@@ -83,9 +85,10 @@ def source_episode(ep: Episode, spec: GenerationSpec, spec_path: Path | str = "<
         if oriented:
             r0, r1 = spec.state.rotation6d
             T_ee[:, :3, :3] = rot6d_to_matrix(ep.agent_pos[:, r0:r1])
-    T_pre = T_ee[0].copy()
+    T_pre = None
     if spec.action.kind == "delta":
         a0, a1 = spec.action.position
+        T_pre = T_ee[0].copy()
         T_pre[:3, 3] = (ep.agent_pos[0, lo:hi] - ep.action[0, a0:a1]).astype(np.float32)
     T_base_cam, wrist = camera_poses(ep, spec, T_ee, oriented)
     return SourceEpisode(ep, T_ee, T_pre, oriented, T_base_cam, wrist)

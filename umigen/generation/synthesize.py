@@ -28,7 +28,7 @@ from umigen.generation.segments import (
 )
 from umigen.generation.sources import SourceEpisode
 from umigen.generation.vao import Surfels, visible_subsets
-from umigen.generation.variants import Variant, box_centre, object_motion, object_offsets
+from umigen.generation.variants import Variant, object_motions, object_offsets
 from umigen.geometry import (
     apply,
     farthest_point_indices,
@@ -134,13 +134,13 @@ def generate_variants(
     intrinsics = spec.vao.intrinsics or ep.meta.intrinsics
     T, N = ep.length, ep.num_points
     offsets = [object_offsets(spec, v, ann) for v in variants]
-    X = [np.stack([object_motion(off[o.name], box_centre(o)) for off in offsets]) for o in ann.objects]
-    R = robot_motions(ann, src, {o.name: X[k] for k, o in enumerate(ann.objects)}, spec.replan)
+    X = object_motions(ann, offsets)
+    R = robot_motions(ann, src, X, spec.replan)
     held = carries(ann, spec.rest)
     releases = [
         held[o.name].end if o.name in held and held[o.name].released_within(T) else None for o in ann.objects
     ]
-    M = segment_motions(R, X, releases)
+    M = segment_motions(R, list(X.values()), releases)
     labels = segment_labels(ann, src, spec.rest)
     rgb = ep.point_cloud[..., 3:]
     state = _transform_vectors(ep.agent_pos, R, spec.state.position, spec.state.rotation6d, True)

@@ -96,3 +96,11 @@ def object_motion(offset: Offset, centre: np.ndarray) -> np.ndarray:
     """``X_o`` (4, 4): yaw about the vertical axis through ``centre`` (3,), then translation."""
     c = np.array([centre[0], centre[1], 0.0])
     return compose(compose(translation(c + np.asarray(offset[:3])), rot_z(offset[3])), translation(-c))
+
+
+def object_motions(ann: Annotation, offsets: list[dict[str, Offset]]) -> dict[str, np.ndarray]:
+    """Object name → ``X_o`` (B, 4, 4) for the ``B`` variants whose ``object_offsets`` are ``offsets`` in
+    the source annotated ``ann``; in ``ann.objects`` order."""
+    return {
+        o.name: np.stack([object_motion(off[o.name], box_centre(o)) for off in offsets]) for o in ann.objects
+    }
