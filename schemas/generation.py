@@ -211,7 +211,7 @@ class AnnotationSource(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     file: str | None = Field(default=None, description="a saved AnnotationSet JSON (umigen annotate)")
-    auto: bool = Field(default=False, description="find them from gripper events and the first frame")
+    auto: bool = Field(default=False, description="find them from gripper events and the pre-grasp scene")
     threshold_m: float = Field(default=0.06, gt=0, description="auto: end-effector-to-object distance")
     closed_when: Literal["low", "high"] = Field(default="low", description="auto: gripper signal when closed")
 

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from schemas import InputError
 from schemas.annotation import Annotation, AnnotationSet, Box, ObjectLabel
+from tests.generation.synthetic import GRASP, OBJECT_CENTRE, TARGET_CENTRE, synthetic_episode, synthetic_spec
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.example import GroundTruth
-from umigen.generation.job import read_annotations, write_annotations
+from umigen.generation.job import annotate_sources, read_annotations, write_annotations
+from umigen.generation.sources import source_episode
 from umigen.io.session_folder import read_session
 from umigen.segmentation.auto import auto_annotation, detect_stages, gripper_events
 
@@ -87,3 +91,41 @@ def test_no_target_skill_when_the_episode_ends_before_reaching_the_target():
     ee = _path((0.5, -0.3, 0.3), (0.5, 0.0, 0.03), (0.5, 0.2, 0.3))  # grasps, then leaves; no bin
     stages = detect_stages(ee, [CUBE, BIN], close=10, open_=len(ee) - 1, threshold_m=0.06)
     assert [s.kind for s in stages] == ["motion", "skill", "motion"] and stages[-1].end == len(ee)
+
+
+def unseen_cube(frames: int, cube_points: int = 150):
+    """The toy episode with its cube out of the wrist camera's view in frames ``[0, frames)``: there,
+    the cube's points (after the table's and the target's) are left out."""
+    ep = synthetic_episode(cube_points=cube_points)
+    first = 12 * 12 + cube_points  # the table grid, then the target
+    cloud, count = ep.point_cloud.copy(), ep.point_count.copy()
+    for t in range(frames):
+        kept = np.delete(cloud[t, : count[t]], np.s_[first : first + cube_points], axis=0)
+        cloud[t] = 0.0
+        cloud[t, : len(kept)] = kept
+        count[t] = len(kept)
+    return dataclasses.replace(ep, point_cloud=cloud, point_count=count, point_cloud_cam=None)
+
+
+def inside(box: Box, p: np.ndarray) -> bool:
+    return bool(np.all(np.asarray(box.min) < p) and np.all(p < np.asarray(box.max)))
+
+
+def test_an_object_out_of_view_at_the_first_frame_is_found_in_the_frames_before_the_grasp():
+    ann = auto_annotation(unseen_cube(frames=2))
+    obj, target = ann.object("object"), ann.object("target")
+    assert inside(obj.box, OBJECT_CENTRE) and not inside(obj.box, TARGET_CENTRE)
+    assert inside(target.box, TARGET_CENTRE)
+    skill = next(s for s in ann.stages if s.kind == "skill")
+    assert skill.object == "object" and skill.grasp_frame == GRASP and skill.end - skill.start > 1
+
+
+def test_no_object_near_the_grasp_is_refused_with_its_distance():
+    ep = unseen_cube(frames=GRASP)  # only the bin is ever seen before the grasp
+    spec = synthetic_spec(annotation={"auto": True}, objects=[], stages=[])
+    with pytest.raises(InputError) as err:
+        annotate_sources(spec, [source_episode(ep, spec)], Path("spec.yaml"))
+    assert str(err.value).startswith(
+        "spec.yaml: annotation.auto: episode toy: no object within 0.06 m of the end-effector when the "
+        f"gripper closes (frame {GRASP}): the nearest one seen in the frames before the grasp (0-9) is 0.2"
+    )

@@ -2,7 +2,12 @@
 
 from umigen.geometry.camera import deproject_depth, project_points, visible_mask
 from umigen.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
-from umigen.geometry.sampling import farthest_point_indices, point_neighbours, voxel_downsample_indices
+from umigen.geometry.sampling import (
+    farthest_point_indices,
+    persistent_voxel_indices,
+    point_neighbours,
+    voxel_downsample_indices,
+)
 from umigen.geometry.transforms import (
     apply,
     compose,
@@ -23,6 +28,7 @@ __all__ = [
     "invert",
     "matrix_to_pose7",
     "matrix_to_rot6d",
+    "persistent_voxel_indices",
     "point_neighbours",
     "pose7_to_matrix",
     "project_points",

@@ -32,15 +32,19 @@ def farthest_point_indices(points: np.ndarray, n: int, start: int = 0) -> np.nda
     return np.asarray(idx, dtype=np.int64)
 
 
+def voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
+    """(M,) int64: one key per voxel of size ``voxel_m`` (> 0) holding each of ``points`` (M, 3)."""
+    keys = np.floor(points[:, :3] / voxel_m).astype(np.int64)
+    keys -= keys.min(axis=0)
+    span = keys.max(axis=0) + 1
+    return (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+
+
 def voxel_downsample_indices(points: np.ndarray, voxel_m: float) -> np.ndarray:
     """Indices (K,) of one point per occupied voxel of size ``voxel_m`` (the first in input order), sorted."""
     if voxel_m <= 0 or len(points) == 0:
         return np.arange(len(points), dtype=np.int64)
-    keys = np.floor(points[:, :3] / voxel_m).astype(np.int64)
-    keys -= keys.min(axis=0)
-    span = keys.max(axis=0) + 1
-    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
-    _, first = np.unique(flat, return_index=True)
+    _, first = np.unique(voxel_keys(points, voxel_m), return_index=True)
     return np.sort(first)
 
 
@@ -60,3 +64,18 @@ def point_neighbours(points: np.ndarray, k: int = 4) -> tuple[np.ndarray, np.nda
         dist = np.concatenate([dist, np.full((m, fill), np.inf)], axis=1)
         idx = np.concatenate([idx, np.repeat(np.arange(m)[:, None], fill, axis=1)], axis=1)
     return dist, idx.astype(np.int64)
+
+
+def persistent_voxel_indices(
+    points: np.ndarray, frame: np.ndarray, voxel_m: float, min_frames: int
+) -> np.ndarray:
+    """Indices (K,) of one point (the first in input order) per voxel of size ``voxel_m`` that points of
+    at least ``min_frames`` distinct frames fall in, sorted: ``points`` (M, 3) gathered from several
+    frames, ``frame`` (M,) int the frame each comes from. What stays put across the frames persists;
+    what moves between them (a gripper, in the base frame) does not."""
+    if len(points) == 0:
+        return np.arange(0, dtype=np.int64)
+    _, first, voxel = np.unique(voxel_keys(points, voxel_m), return_index=True, return_inverse=True)
+    frames = int(frame.max()) + 1
+    seen = np.unique(voxel.reshape(-1) * frames + frame) // frames
+    return np.sort(first[np.bincount(seen, minlength=len(first)) >= min_frames])

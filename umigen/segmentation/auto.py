@@ -1,9 +1,13 @@
-"""Automatic annotation: stages from gripper events, objects from the first frame's cloud.
+"""Automatic annotation: stages from gripper events, objects from the scene seen before the grasp.
 
-- **Objects**: the table is the dominant plane (RANSAC, Open3D ``segment_plane``); points well above it
-  are clustered (DBSCAN, Open3D ``cluster_dbscan``); clusters on the end-effector at the first frame (the
-  gripper's own fingers) are dropped. The manipulated object is the cluster nearest the end-effector
-  when the gripper closes, the target the one nearest it when the gripper opens again.
+- **Objects**: the frames before the gripper closes are gathered into one base-frame cloud (a wrist
+  camera may come upon the object only during the approach), less each frame's points near that
+  frame's end-effector, keeping the voxels seen in several frames: the scene stays put, the gripper's
+  own fingers move with the end-effector. The
+  table is its dominant plane (RANSAC, Open3D ``segment_plane``); points well above it are clustered
+  (DBSCAN, Open3D ``cluster_dbscan``). The manipulated object is the cluster nearest the end-effector
+  when the gripper closes, and must lie within the threshold distance of it (else the episode is
+  refused, with the distance); the target is the other cluster nearest it when the gripper opens again.
 - **Stages**: the gripper's close and open events, widened by an end-effector-to-object distance
   threshold: the grasp skill runs from the first frame of the approach that stays within the threshold
   of the object until the end-effector leaves that neighbourhood of the object's first position; the
@@ -19,14 +23,17 @@ import numpy as np
 
 from schemas.annotation import Annotation, Box, ObjectLabel, Stage
 from schemas.episode import Episode
-from umigen.geometry import pose7_to_matrix
+from umigen.geometry import persistent_voxel_indices, pose7_to_matrix
 
 PLANE_DISTANCE_M = 0.005
 ABOVE_PLANE_M = 0.006
 CLUSTER_EPS_M = 0.025
 CLUSTER_MIN_POINTS = 8
 BOX_MARGIN_M = 0.01
-FINGER_RADIUS_M = 0.06
+FINGER_RADIUS_M = 0.08  # the gripper's reach around its TCP (the example's finger rears: 78 mm)
+SCENE_VOXEL_M = 0.004
+SCENE_FRAMES = 16
+SCENE_MIN_VIEWS = 2
 
 
 def closed_frames(gripper: np.ndarray, closed_when: Literal["low", "high"] = "low") -> np.ndarray:
@@ -55,12 +62,28 @@ def gripper_events(
     return close, (close + int(reopened[0])) if reopened.size else None
 
 
-def detect_objects(
-    points: np.ndarray, ee_xyz: np.ndarray, close: int, open_: int | None
-) -> list[ObjectLabel]:
-    """Manipulated (and target) object boxes from a first-frame cloud (N, 3) in the base frame.
+def scene_before(ep: Episode, ee_xyz: np.ndarray, frames: int) -> np.ndarray:
+    """(M, 3) what stays put in the base frame over frames ``[0, frames)`` of ``ep``: of up to
+    ``SCENE_FRAMES`` of them, evenly spread, the points farther than ``FINGER_RADIUS_M`` from that
+    frame's end-effector (``ee_xyz`` (T, 3)), one per ``SCENE_VOXEL_M`` voxel seen in at least
+    ``SCENE_MIN_VIEWS`` of those frames (the gripper's own points move with it, so theirs are not)."""
+    use = np.unique(np.linspace(0, frames - 1, min(frames, SCENE_FRAMES)).round().astype(np.int64))
+    xyz = ep.point_cloud[use, :, :3].astype(np.float64)
+    valid = np.arange(ep.num_points)[None, :] < ep.point_count[use, None]
+    keep = valid & (np.linalg.norm(xyz - ee_xyz[use, None], axis=-1) >= FINGER_RADIUS_M)
+    frame = np.broadcast_to(np.arange(len(use))[:, None], keep.shape)[keep]
+    points = xyz[keep]
+    views = min(SCENE_MIN_VIEWS, len(use))
+    return points[persistent_voxel_indices(points, frame, SCENE_VOXEL_M, views)]
 
-    ``ee_xyz`` (T, 3) is the end-effector trajectory; ``close``/``open_`` the gripper event frames.
+
+def detect_objects(
+    points: np.ndarray, ee_xyz: np.ndarray, close: int, open_: int | None, threshold_m: float
+) -> list[ObjectLabel]:
+    """Manipulated (and target) object boxes from the scene before the grasp (N, 3), base frame.
+
+    ``ee_xyz`` (T, 3) is the end-effector trajectory; ``close``/``open_`` the gripper event frames. No
+    cluster within ``threshold_m`` of the end-effector at ``close`` is a ValueError naming the distance.
     """
     import open3d as o3d  # 0.4-0.6 s to import: only specs that ask for automatic annotation pay it
 
@@ -72,27 +95,26 @@ def detect_objects(
         a, b, c, d = -a, -b, -c, -d
     height = (points @ np.array([a, b, c]) + d) / np.linalg.norm([a, b, c])
     above = np.flatnonzero(height > ABOVE_PLANE_M)
+    before = f"the frames before the grasp (0-{close - 1})"
     if above.size == 0:
-        raise ValueError("no points above the table plane in the first frame")
+        raise ValueError(f"no points above the table plane in {before}")
     sub = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[above].astype(np.float64)))
     labels = np.asarray(sub.cluster_dbscan(CLUSTER_EPS_M, CLUSTER_MIN_POINTS))
     clusters = [above[labels == k] for k in range(labels.max() + 1)]
-    clusters = [c for c in clusters if np.linalg.norm(points[c].mean(0) - ee_xyz[0]) > FINGER_RADIUS_M]
     if not clusters:
-        raise ValueError("no object clusters above the table in the first frame")
-
-    def nearest(frame: int, exclude: set[int]) -> int:
-        dist = [
-            np.inf if i in exclude else np.linalg.norm(points[c].mean(0)[:2] - ee_xyz[frame, :2])
-            for i, c in enumerate(clusters)
-        ]
-        return int(np.argmin(dist))
-
-    out = []
-    grasped = nearest(close, set())
-    out.append(_label("object", "manipulated", points[clusters[grasped]], height[clusters[grasped]]))
+        raise ValueError(f"no object clusters above the table in {before}")
+    reach = [np.linalg.norm(points[c] - ee_xyz[close], axis=1).min() for c in clusters]
+    grasped = int(np.argmin(reach))
+    if reach[grasped] > threshold_m:
+        raise ValueError(
+            f"no object within {threshold_m} m of the end-effector when the gripper closes (frame "
+            f"{close}): the nearest one seen in {before} is {reach[grasped]:.3f} m away"
+        )
+    out = [_label("object", "manipulated", points[clusters[grasped]], height[clusters[grasped]])]
     if open_ is not None and len(clusters) > 1:
-        target = nearest(open_, {grasped})
+        dist = [np.linalg.norm(points[c].mean(0)[:2] - ee_xyz[open_, :2]) for c in clusters]
+        dist[grasped] = np.inf
+        target = int(np.argmin(dist))
         out.append(_label("target", "target", points[clusters[target]], height[clusters[target]]))
     return out
 
@@ -149,6 +171,6 @@ def auto_annotation(
         raise ValueError(f"episode {ep.meta.episode_id}: automatic annotation needs ee_pose and gripper")
     ee_xyz = pose7_to_matrix(ep.ee_pose)[:, :3, 3]
     close, open_ = gripper_events(ep.gripper, closed_when)
-    objects = detect_objects(ep.point_cloud[0, : ep.point_count[0], :3], ee_xyz, close, open_)
+    objects = detect_objects(scene_before(ep, ee_xyz, close), ee_xyz, close, open_, threshold_m)
     stages = detect_stages(ee_xyz, objects, close, open_, threshold_m)
     return Annotation(episode_id=ep.meta.episode_id, length=ep.length, stages=stages, objects=objects)
