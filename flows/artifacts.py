@@ -1,7 +1,9 @@
-"""Prefect artifacts of a run: fan-out progress, a table of what was generated, a markdown summary."""
+"""Prefect artifacts of a run: fan-out progress, a table of what was generated, a markdown summary, the
+annotation generation used."""
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from typing import Any
 from uuid import UUID
@@ -12,6 +14,8 @@ from prefect.artifacts import (
     create_table_artifact,
     update_progress_artifact,
 )
+
+from schemas.annotation import Annotation, AnnotationSet
 
 
 class FanoutProgress:
@@ -36,4 +40,22 @@ def summary(key: str, title: str, fields: dict[str, Any], extra: str = "") -> No
     lines += [f"| {k} | `{v}` |" for k, v in fields.items()]
     create_markdown_artifact(
         key=key, markdown="\n".join([*lines, "", extra]).strip() + "\n", description=title
+    )
+
+
+def annotation(spec_name: str, annotations: list[Annotation]) -> None:
+    """A markdown artifact ``annotation-<spec name>``: each episode's stages, then the annotation as the
+    ``AnnotationSet`` JSON ``umigen annotate`` writes (to save, edit and give as ``annotation: {file}``)."""
+    lines = [f"# Annotation of spec {spec_name}", "", "| episode | stages |", "|---|---|"]
+    for ann in annotations:
+        stages = ", ".join(
+            f"{s.kind}{f' {s.object}' if s.object else ''} [{s.start}, {s.end})" for s in ann.stages
+        )
+        lines.append(f"| {ann.episode_id} | {stages} |")
+    text = AnnotationSet(annotations=annotations).model_dump_json(indent=2)
+    key = "annotation-" + re.sub(r"[^a-z0-9-]+", "-", spec_name.lower())
+    create_markdown_artifact(
+        key=key,
+        markdown="\n".join([*lines, "", "```json", text, "```", ""]),
+        description=f"the annotation of spec {spec_name}",
     )

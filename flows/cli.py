@@ -97,6 +97,32 @@ def ingest(
 
 
 @app.command()
+def annotate(
+    spec: Annotated[Path, typer.Argument(help="generation spec, YAML (DESIGN.md §5)")],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="annotation file to write (JSON; a spec's annotation: {file})")
+    ],
+    results: Results = None,
+    verbose: Verbose = False,
+) -> None:
+    """Write the annotation generation would use (stages and boxes, automatic or from the spec) as an
+    editable file."""
+    session = Session(verbose)
+    with user_errors():
+        from tasks.checks import check_file_out, check_spec
+
+        check_spec(spec)
+        check_file_out(out)
+        from flows.annotate import annotate as annotate_flow
+        from flows.models import AnnotateParams
+
+        params = AnnotateParams(spec=spec, out=out, results=results)
+        session.ready()
+        r = annotate_flow(params)
+    typer.echo(f"{r.path}: {r.episodes} episodes annotated")
+
+
+@app.command()
 def generate(
     specs: Annotated[list[Path], typer.Argument(help="generation spec(s), YAML (DESIGN.md §5)")],
     out: Out,

@@ -4,8 +4,9 @@ Each spec is annotated (its job loaded and checked), then split into one task pe
 placement (its perturbations batched), run on the flow's task runner (threads here; Dask via
 ``with_options(task_runner=...)``). All generated episodes go to the dataset in one materialisation,
 tagged with a readable name (``<spec names>-<hash of spec and source hashes>`` unless given) and carrying
-the lineage: flow run id, spec hashes, source content hashes, code version. A progress artifact follows
-the fan-out; a table artifact lists the branches; a markdown artifact sums up with the version.
+the lineage: flow run id, spec hashes, source content hashes, code version. A markdown artifact per spec
+holds the annotation it used; a progress artifact follows the fan-out; a table artifact lists the
+branches; a markdown artifact sums up with the version.
 """
 
 from __future__ import annotations
@@ -55,6 +56,8 @@ def generate(params: GenerateParams) -> GenerateResult:
     branches = [b for plan in plans for b in plan.branches(params.min_episodes_per_task)]
     progress = artifacts.FanoutProgress("generate-fanout", len(branches), f"{len(branches)} branches")
     futures = {generate_t.submit(b): b for b in branches}
+    for plan in plans:
+        artifacts.annotation(plan.spec.name, plan.annotations)
     fetched = {}
     for f in as_completed(list(futures)):
         fetched[f] = f.result()  # on Dask, fetched while the other branches still run

@@ -68,6 +68,20 @@ class GenerateResult(BaseModel):
     commit_cached: bool
 
 
+class AnnotateParams(_Params):
+    """Write the annotation of a spec's source episodes as an editable file."""
+
+    spec: Path
+    out: Path = Field(description="the AnnotationSet JSON to write (a spec's annotation: {file: ...})")
+
+
+class AnnotateResult(BaseModel):
+    flow_run_id: str
+    spec: str
+    path: str
+    episodes: int
+
+
 class RegenerateParams(_Params):
     """Generate into ``out`` from every episode of ``recorded`` with the spec ``template`` (its source
     replaced). Two datasets: recorded and generated clouds differ in points per frame."""

@@ -91,6 +91,14 @@ def check_dataset_uri(uri: str, field: str = "--out") -> None:
             raise InputError(uri, field, f"{where}, expected a dataset folder")
 
 
+def check_file_out(path: Path, field: str = "--out") -> None:
+    """A file to write: its folder exists and it is not itself a folder."""
+    if path.is_dir():
+        raise InputError(path, field, "is a folder, expected a file to write")
+    if not path.parent.is_dir():
+        raise InputError(path, field, f"folder {path.parent} not found")
+
+
 def check_tag_free(uri: str, tag: str | None) -> None:
     """A ``--tag`` must not already name a version other than the dataset's latest."""
     from storage.write import refuse_numeric_tag, tag_conflict

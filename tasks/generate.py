@@ -28,7 +28,7 @@ from storage.write import content_hash, stored_hashes
 from tasks.caching import cached, code_digest, fingerprint
 from umigen import generation
 from umigen.generation import GenerationJob
-from umigen.generation.job import read_spec, spec_hash, variant_hash
+from umigen.generation.job import read_spec, spec_hash, variant_hash, write_annotations
 from umigen.generation.sources import resolve_uri
 
 GENERATION_CODE = ("umigen.generation", "umigen.geometry", "umigen.segmentation", "umigen.io.dp3_zarr")
@@ -185,6 +185,11 @@ def annotate(spec_path: Path, inputs: str) -> JobPlan:
         annotations=job.annotations,
         perturbations=job.spec.perturbations.count,
     )
+
+
+def save_annotations(path: Path, plan: JobPlan) -> Path:
+    """Write ``plan``'s annotations to ``path`` as the editable ``AnnotationSet`` JSON, atomically."""
+    return write_annotations(path, plan.annotations)
 
 
 @task(

@@ -13,13 +13,18 @@ import yaml
 from typer.testing import CliRunner
 
 from flows.cli import _names, app
-from storage import list_versions, materialise
+from schemas.annotation import AnnotationSet
+from storage import list_versions, materialise, read_episodes
 from tests.flows.support import QUIET, ROOT, example_sessions, toy_sources, toy_spec
-from tests.generation.synthetic import synthetic_episode
+from tests.generation.synthetic import GRASP, synthetic_episode
+from tests.generation.test_annotation import unseen_cube
+from umigen.generation import load_job
+from umigen.generation.job import read_annotations
 
 VERBS = [
     [],
     ["ingest"],
+    ["annotate"],
     ["generate"],
     ["train"],
     ["eval"],
@@ -88,10 +93,40 @@ def inputs(tmp_path_factory):
     no_gripper["vao"] = {"enabled": False, "camera": {"mount": "wrist"}}
     (root / "no-gripper.yaml").write_text(yaml.safe_dump(no_gripper))
 
-    return {"root": root, "session": session, "no_cal": no_cal, "bad": bad, "missing_zarr": missing_zarr}
+    unseen = root / "unseen.yaml"  # its only source never shows the cube before the grasp
+    materialise(str(root / "unseen"), [unseen_cube(frames=GRASP)])
+    auto = {"annotation": {"auto": True}, "source": {"uri": str(root / "unseen"), "format": "lance"}}
+    unseen.write_text(
+        yaml.safe_dump({k: v for k, v in data.items() if k not in ("objects", "stages")} | auto)
+    )
+    return {
+        "root": root,
+        "session": session,
+        "no_cal": no_cal,
+        "bad": bad,
+        "missing_zarr": missing_zarr,
+        "unseen": unseen,
+    }
 
 
 BAD = {
+    "annotate-spec-field": (
+        ["annotate", "{bad}", "--out", "{out}"],
+        "{bad}: points: Input should be greater than 0",
+    ),
+    "annotate-out-folder": (
+        ["annotate", "{root}/t.yaml", "--out", "{root}"],
+        "{root}: --out: is a folder, expected a file to write",
+    ),
+    "annotate-out-nowhere": (
+        ["annotate", "{root}/t.yaml", "--out", "{out}/a.json"],
+        "{out}/a.json: --out: folder {out} not found",
+    ),
+    "annotate-no-object": (
+        ["annotate", "{unseen}", "--out", "{out}"],
+        "{unseen}: annotation.auto: episode toy: no object within 0.06 m of the end-effector when the "
+        "gripper closes (frame 10): the nearest one seen in the frames before the grasp (0-9) is 0.220 m",
+    ),
     "spec-field": (
         ["generate", "{bad}", "--out", "{out}"],
         "{bad}: points: Input should be greater than 0",
@@ -251,6 +286,23 @@ def test_generate_then_every_data_verb(inputs, prefect_api, tmp_path):
     restore = cli.invoke(app, ["data", "restore", out, "1"])
     assert restore.output == f"{out}@2\n"
     assert cli.invoke(app, ["data", "diff", out, "1", "2"]).output == ""
+
+
+def test_annotate_writes_the_annotation_generation_uses_for_a_spec_to_name(inputs, prefect_api, tmp_path):
+    spec, out = inputs["root"] / "t.yaml", tmp_path / "annotations.json"
+    r = umigen(
+        "annotate", str(spec), "--out", str(out), "--results", str(tmp_path / "res"),
+        env={"PREFECT_API_URL": prefect_api},
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == f"{out}: 2 episodes annotated\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["annotations.json", "res"]  # no temporary left
+    used = load_job(spec, read_episodes=read_episodes).annotations
+    assert read_annotations(out) == AnnotationSet(annotations=used)
+    named = yaml.safe_load(spec.read_text())
+    named = {k: v for k, v in named.items() if k not in ("objects", "stages")}
+    (tmp_path / "named.yaml").write_text(yaml.safe_dump(named | {"annotation": {"file": out.name}}))
+    assert load_job(tmp_path / "named.yaml", read_episodes=read_episodes).annotations == used
 
 
 def test_list_options_take_commas_and_repeats():

@@ -13,6 +13,7 @@ import time
 import pyarrow.compute as pc
 import pytest
 
+from schemas.annotation import AnnotationSet
 from storage import (
     diff_versions,
     list_tags,
@@ -35,6 +36,7 @@ from tests.flows.support import (
     toy_spec,
 )
 from tests.generation.synthetic import LENGTH
+from umigen.generation import load_job
 
 PER_SOURCE = len(PLACEMENTS) * 9
 
@@ -64,24 +66,36 @@ def test_one_run_is_one_tagged_commit_with_lineage(first_run):
     assert open_frames(out).count_rows() == len(SOURCE_IDS) * PER_SOURCE * LENGTH
 
 
-def test_the_run_leaves_progress_table_and_summary_artifacts(first_run):
+def run_artifacts(flow_run_id: str) -> dict:
+    """Artifact key → artifact of a flow run."""
     from prefect.client.orchestration import get_client
     from prefect.client.schemas.filters import ArtifactFilter, ArtifactFilterFlowRunId
 
-    r = first_run["result"]
-    flt = ArtifactFilter(flow_run_id=ArtifactFilterFlowRunId(any_=[r["flow_run_id"]]))
+    flt = ArtifactFilter(flow_run_id=ArtifactFilterFlowRunId(any_=[flow_run_id]))
     with get_client(sync_client=True) as client:
-        by_type = {a.type: a for a in client.read_artifacts(artifact_filter=flt)}
-    assert set(by_type) == {"progress", "table", "markdown"}
-    assert by_type["progress"].data == 100.0
-    rows = (
-        json.loads(by_type["table"].data) if isinstance(by_type["table"].data, str) else by_type["table"].data
-    )
+        return {a.key: a for a in client.read_artifacts(artifact_filter=flt)}
+
+
+def test_the_run_leaves_progress_table_and_summary_artifacts(first_run):
+    r = first_run["result"]
+    by_key = run_artifacts(r["flow_run_id"])
+    assert set(by_key) == {"generate-fanout", "generated-episodes", "generate-summary", "annotation-toy"}
+    assert by_key["generate-fanout"].type == "progress" and by_key["generate-fanout"].data == 100.0
+    table = by_key["generated-episodes"]
+    rows = json.loads(table.data) if isinstance(table.data, str) else table.data
+    assert table.type == "table"
     assert len(rows) == r["branches"] and sum(row["episodes"] for row in rows) == r["episodes"]
-    assert (
-        f"{first_run['out']}@{r['version']}" in by_type["markdown"].data
-        and r["tag"] in by_type["markdown"].data
-    )
+    summary = by_key["generate-summary"]
+    assert summary.type == "markdown"
+    assert f"{first_run['out']}@{r['version']}" in summary.data and r["tag"] in summary.data
+
+
+def test_the_run_attaches_the_annotation_it_generated_with(first_run):
+    artifact = run_artifacts(first_run["result"]["flow_run_id"])["annotation-toy"]
+    saved = artifact.data.split("```json\n", 1)[1].split("\n```", 1)[0]
+    used = load_job(first_run["spec"], read_episodes=read_episodes).annotations
+    assert AnnotationSet.model_validate_json(saved) == AnnotationSet(annotations=used)
+    assert artifact.type == "markdown" and "| toy-0 | motion [0, 4), skill cube [4, 16)" in artifact.data
 
 
 def test_rerun_in_a_new_process_is_all_cached_and_changes_no_row(first_run, prefect_api):

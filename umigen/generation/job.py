@@ -8,6 +8,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -188,10 +190,18 @@ def read_annotations(path: Path) -> AnnotationSet:
 
 
 def write_annotations(path: Path, annotations: list[Annotation]) -> Path:
-    """Save annotations as the editable JSON artefact, atomically."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(AnnotationSet(annotations=annotations).model_dump_json(indent=2))
-    tmp.replace(path)
+    """Save annotations as the editable JSON artefact, atomically: a temporary file beside ``path``
+    replaces it once complete (removed if the write fails)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o644)
+        with os.fdopen(fd, "w") as f:
+            f.write(AnnotationSet(annotations=annotations).model_dump_json(indent=2))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path
 
 
