@@ -17,7 +17,8 @@ Replanning styles, for a segment of ``N`` steps and displacement ``D``:
   moving in xy first and later ones vertically first. It need not reach the goal: the vertical
   remainder is dropped, and so is the xy move when the vertical steps take every frame;
 - ``stepwise-reach``: the same shape, reaching the goal: ``ceil(|D_z| / 0.015)`` equal vertical steps
-  (fewer when the frames run short, leaving one for xy), xy over the rest.
+  (fewer when the frames run short, leaving one for xy), xy over the rest. A job with it (or with
+  ``max_step_m``) is held to a step limit on ``frame_steps`` (``job.load_job`` refuses the rest).
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ def reaching_steps(D: np.ndarray, n: int, xy_first: bool) -> np.ndarray:
     if n == 0:
         return np.zeros((0, 3))
     has_xy = math.hypot(D[0], D[1]) > NO_MOVE_M
-    n_z = 0 if abs(D[2]) <= NO_MOVE_M else min(math.ceil(abs(D[2]) / Z_STEP_M - 1e-9), n - has_xy)
+    n_z = 0 if abs(D[2]) <= NO_MOVE_M else min(math.ceil(abs(D[2]) / Z_STEP_M - 1e-9), n - int(has_xy))
     z_steps = np.zeros((n_z, 3))
     z_steps[:, 2] = D[2] / max(n_z, 1)
     xy_steps = np.zeros((n - n_z, 3))
