@@ -28,7 +28,7 @@ from schemas.annotation import Annotation
 from umigen.generation.segments import STATIC, carries, moving_spans, released, resting
 from umigen.generation.sources import SourceEpisode
 from umigen.generation.vao import Surfels
-from umigen.geometry import apply
+from umigen.geometry import apply, persistent_voxel_indices
 
 FUSED_VOXEL_M = 0.005
 MIN_FRAMES = 3
@@ -63,14 +63,7 @@ class FusedScene:
 def steady_points(points: np.ndarray, frame_of: np.ndarray, min_frames: int) -> np.ndarray:
     """One point (the first) of each ``FUSED_VOXEL_M`` voxel of ``points`` (P, 6) observed in at least
     ``min_frames`` distinct frames (``frame_of`` (P,): each point's frame)."""
-    if len(points) == 0:
-        return points
-    keys = np.floor(points[:, :3] / FUSED_VOXEL_M).astype(np.int64)
-    _, first, voxel = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    voxel = voxel.reshape(-1)
-    seen = np.unique(np.stack([voxel, frame_of], axis=1), axis=0)[:, 0]
-    steady = np.bincount(seen, minlength=len(first)) >= min_frames
-    return points[np.sort(first[steady])]
+    return points[persistent_voxel_indices(points[:, :3], frame_of, FUSED_VOXEL_M, min_frames)]
 
 
 def _runs(start: int, end: int, gaps: list[tuple[int, int]]) -> list[tuple[int, int]]:
