@@ -11,7 +11,7 @@ from schemas.camera import Intrinsics
 from schemas.transform import Transform
 
 Corners = list[list[float]]
-ReplanStyle = Literal["linear", "stepwise", "stepwise-reach"]
+ReplanStyle = Literal["linear", "stepwise", "stepwise-reach", "blend"]
 
 
 class SourceSpec(BaseModel):
@@ -46,6 +46,12 @@ class DimsSpec(BaseModel):
 
 class ActionSpec(DimsSpec):
     kind: Literal["delta", "absolute"] = "absolute"
+    tracking: Literal["fitted", "none"] = Field(
+        default="fitted",
+        description="absolute targets: 'fitted' commands the motion generation adds with the lag the "
+        "source's controller showed (a second-order tracking model fitted on the source), so the robot "
+        "reaches the generated path; 'none' moves each target with the frame it leads to",
+    )
 
 
 class ObjectSpec(BaseModel):

@@ -72,7 +72,7 @@ def _generate(**overrides):
     return ep, generate_variants(src, ann, expand_variants(spec), spec)
 
 
-@pytest.mark.parametrize("replan", ["linear", "stepwise", "stepwise-reach"])
+@pytest.mark.parametrize("replan", ["linear", "stepwise", "stepwise-reach", "blend"])
 def test_an_absolute_action_demo_starts_at_the_source_start_pose(replan):
     ep, generated = _generate(replan=replan, placements=[{"cube": [0.05, -0.03, 0.0, 0.6]}])
     start = pose7_to_matrix(ep.ee_pose[0])

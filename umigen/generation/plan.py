@@ -18,7 +18,13 @@ Replanning styles, for a segment of ``N`` steps and displacement ``D``:
   remainder is dropped, and so is the xy move when the vertical steps take every frame;
 - ``stepwise-reach``: the same shape, reaching the goal: ``ceil(|D_z| / 0.015)`` equal vertical steps
   (fewer when the frames run short, leaving one for xy), xy over the rest. A job with it (or with
-  ``max_step_m``) is held to a step limit on ``frame_steps`` (``job.load_job`` refuses the rest).
+  ``max_step_m``) is held to a step limit on ``frame_steps`` (``job.load_job`` refuses the rest);
+- ``blend``: the source's own path and pace, shifted: at each frame the source position plus the
+  offset ``(1 - w) D_start + w D_goal``, with ``D_start`` how far the previous stage left the
+  end-effector from the source's, ``D_goal`` how far the next skill needs it, and ``w`` the source's
+  progress along its path over the stage (its arc length so far over the whole), the rotation slerped
+  by ``w`` too. Where the source slows down (approaching, settling) so does the plan, and a controller
+  that tracked the source's pace tracks it.
 """
 
 from __future__ import annotations
@@ -103,10 +109,16 @@ def robot_motions(
             start = (prev @ before)[:, :3, 3]
             goal = (nxt @ T_ee[e - 1])[:, :3, 3]
             n = e - s - at_start
-            plan = start[:, None] + _offsets(goal - start, n, style, xy_first=first_motion)
-            if at_start:
-                plan = np.concatenate([start[:, None], plan], axis=1)
-            frac = (np.arange(e - s) + 1 - at_start) / max(n, 1)
+            if style == "blend":
+                frac = progress(before[:3, 3], T_ee[s:e, :3, 3])
+                d_start, d_goal = start - before[:3, 3], goal - T_ee[e - 1, :3, 3]
+                plan = T_ee[None, s:e, :3, 3] + (1 - frac)[None, :, None] * d_start[:, None]
+                plan = plan + frac[None, :, None] * d_goal[:, None]
+            else:
+                plan = start[:, None] + _offsets(goal - start, n, style, xy_first=first_motion)
+                if at_start:
+                    plan = np.concatenate([start[:, None], plan], axis=1)
+                frac = (np.arange(e - s) + 1 - at_start) / max(n, 1)
             for b in range(B):
                 ends = Rotation.from_matrix(np.stack([prev[b, :3, :3], nxt[b, :3, :3]]))
                 rot = Slerp([0.0, 1.0], ends)(frac).as_matrix()
@@ -116,6 +128,18 @@ def robot_motions(
             first_motion = False
         prev = R[:, e - 1]
     return R
+
+
+def progress(before: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """(n,) how far along ``path`` (n, 3) each frame is, from ``before`` (3,): arc length so far over the
+    whole, 1 at the last frame; equal steps when the path does not move."""
+    steps = np.linalg.norm(np.diff(np.concatenate([before[None], path]), axis=0), axis=1)
+    total = steps.sum()
+    if total <= NO_MOVE_M:
+        return np.arange(1, len(path) + 1) / len(path)
+    w = np.minimum(np.cumsum(steps) / total, 1.0)
+    w[-1] = 1.0
+    return w
 
 
 def frame_steps(R: np.ndarray, src: SourceEpisode) -> np.ndarray:

@@ -94,6 +94,36 @@ def source_episode(ep: Episode, spec: GenerationSpec, spec_path: Path | str = "<
     return SourceEpisode(ep, T_ee, T_pre, oriented, T_base_cam, wrist)
 
 
+@dataclasses.dataclass(frozen=True)
+class Tracking:
+    """How the source's end-effector follows its absolute targets ``c``, fitted over the episode as a
+    damped second-order lag: its step into frame ``t + 1``, ``v(t) = p(t+1) - p(t)``, is
+    ``momentum · v(t-1) + gain · (c(t) - p(t))`` (least squares). A robot that reaches each target has
+    momentum 0 and gain 1 (``EXACT``); a controller that lags has less gain, and momentum."""
+
+    momentum: float
+    gain: float
+
+    @classmethod
+    def fit(cls, src: SourceEpisode, position: tuple[int, int]) -> Tracking:
+        """Fitted on ``src``'s positions and targets ``action[:, position]``; ``EXACT`` when the targets
+        are the positions themselves or the fit is not a stable lag."""
+        p = src.T_base_ee[:, :3, 3]
+        c = src.episode.action[:, position[0] : position[1]].astype(np.float64)
+        v = np.diff(p, axis=0)
+        if len(v) < 3 or float(np.abs(c[1:-1] - p[1:-1]).max()) <= 1e-9:
+            return EXACT
+        X = np.stack([v[:-1].reshape(-1), (c[1:-1] - p[1:-1]).reshape(-1)], axis=1)
+        (momentum, gain), *_ = np.linalg.lstsq(X, v[1:].reshape(-1), rcond=None)
+        if not (0.0 <= momentum < 1.0 and MIN_TRACKING_GAIN <= gain <= 1.0):
+            return EXACT
+        return cls(float(momentum), float(gain))
+
+
+EXACT = Tracking(0.0, 1.0)
+MIN_TRACKING_GAIN = 0.02
+
+
 def resolve_uri(uri: str, spec_path: Path | str) -> str:
     """A relative local path is taken relative to the spec's folder; URLs and absolute paths as given."""
     if "://" in uri or Path(uri).is_absolute():

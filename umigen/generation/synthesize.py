@@ -26,7 +26,7 @@ from umigen.generation.segments import (
     resting,
     segment_labels,
 )
-from umigen.generation.sources import SourceEpisode
+from umigen.generation.sources import SourceEpisode, Tracking
 from umigen.generation.vao import Surfels, visible_subsets
 from umigen.generation.variants import Variant, object_motions, object_offsets
 from umigen.geometry import (
@@ -88,11 +88,17 @@ def _transform_vectors(
 
 
 def generated_actions(src: SourceEpisode, ann: Annotation, R: np.ndarray, spec: GenerationSpec) -> np.ndarray:
-    """(B, T, A): absolute targets move with the frame they lead to; delta xyz follow the new path."""
+    """(B, T, A): absolute targets move with the frame they lead to (``tracking: fitted``: plus the lead
+    a lagging controller needs for the motion generation adds, ``lagged_lead``); delta xyz follow the
+    new path."""
     action = src.episode.action
     if spec.action.kind == "absolute":
         nxt = np.minimum(np.arange(len(action)) + 1, len(action) - 1)
-        return _transform_vectors(action, R[:, nxt], spec.action.position, spec.action.rotation6d, True)
+        out = _transform_vectors(action, R[:, nxt], spec.action.position, spec.action.rotation6d, True)
+        if spec.action.tracking == "fitted":
+            lo, hi = spec.action.position
+            out[..., lo:hi] += lagged_lead(src, R, Tracking.fit(src, spec.action.position))
+        return out
     out = _transform_vectors(action, R, spec.action.position, None, False)
     new_ee = (R @ src.T_base_ee)[..., :3, 3]
     lo, hi = spec.action.position
@@ -105,6 +111,21 @@ def generated_actions(src: SourceEpisode, ann: Annotation, R: np.ndarray, spec: 
             path = np.concatenate([np.broadcast_to(before, (R.shape[0], 1, 3)), new_ee[:, s:e]], axis=1)
             out[:, s:e, lo:hi] = np.diff(path, axis=1)
     return out
+
+
+def lagged_lead(src: SourceEpisode, R: np.ndarray, tracking: Tracking) -> np.ndarray:
+    """(B, T, 3) what to add to the moved targets so a controller that tracks as ``tracking`` says
+    follows the generated path. The path's shift from the source's, ``s(t)``, grows by ``ds(t) = s(t+1) -
+    s(t)`` into each frame; by linearity the controller adds that step when commanded ``(ds(t) -
+    momentum · ds(t-1)) / gain`` more than the source's target, and the moved targets hold ``ds(t)`` of it
+    already."""
+    p = src.T_base_ee[:, :3, 3]
+    shift = (R @ src.T_base_ee)[..., :3, 3] - p
+    ds = np.zeros_like(shift)
+    ds[:, :-1] = shift[:, 1:] - shift[:, :-1]
+    before = np.zeros_like(ds)
+    before[:, 1:] = ds[:, :-1]
+    return (ds - tracking.momentum * before) / tracking.gain - ds
 
 
 def camera_poses(src: SourceEpisode, R: np.ndarray, spec: GenerationSpec) -> np.ndarray | None:

@@ -62,6 +62,7 @@ def generation_spec(
         "state": {"position": [0, 3], "rotation6d": [3, 9]},
         "action": {"position": [0, 3], "rotation6d": [3, 9], "kind": "absolute"},
         "rest": "static",
+        "replan": "blend",  # the expert's pace, which the arm's controller follows
         "objects": objects,
         "stages": stages,
         "placements": placements,
