@@ -31,7 +31,6 @@ from datetime import datetime
 from pathlib import Path
 
 import numpy as np
-import yaml
 from PIL import Image
 
 from schemas.calibration import Calibration
@@ -51,6 +50,7 @@ from umigen.example.scene import (
 )
 from umigen.example.trajectory import Demonstration, T_base_odom
 from umigen.geometry import apply, compose, invert, matrix_to_pose7
+from umigen.io.session_folder import write_calibration
 
 FRAME_MARGIN_S = 0.1
 TASK = "pick up the kiwi and place it on the plate"
@@ -224,9 +224,7 @@ def record_session(
 
     with atomic_dir(dest) as out:
         (out / "session.json").write_text(json.dumps(manifest.model_dump(mode="json"), indent=2) + "\n")
-        (out / "calibration.yaml").write_text(
-            yaml.safe_dump(calibration.to_yaml_dict(), sort_keys=False, default_flow_style=None)
-        )
+        write_calibration(out / "calibration.yaml", calibration)
         _write_csv(
             out / "frames.csv", "frame,timestamp_s", [np.arange(len(t_frames)), t_frames], ["%d", "%.6f"]
         )

@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 
 import numpy as np
+import yaml
 from PIL import Image, UnidentifiedImageError
 from pydantic import BaseModel, ConfigDict, ValidationError
 from scipy.spatial.transform import Rotation
@@ -146,7 +148,19 @@ def read_calibration(path: Path) -> Calibration:
     return read_yaml_model(path, Calibration, "calibration")
 
 
-def _poses(path: Path) -> tuple[np.ndarray, np.ndarray]:
+def write_calibration(path: Path, calibration: Calibration) -> Path:
+    """Write ``calibration`` as ``calibration.yaml`` at ``path``, atomically (a sibling temporary file
+    renamed over it); returns ``path``."""
+    path = Path(path)
+    text = yaml.safe_dump(calibration.to_yaml_dict(), sort_keys=False, default_flow_style=None)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return path
+
+
+def read_poses(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """A ``poses.csv``: timestamps (K,) s and ``T_odom_tracker`` (K, 4, 4)."""
     table = read_pose_csv(path)
     quat = table[:, 4:8]
     norms = np.linalg.norm(quat, axis=1)
@@ -173,7 +187,7 @@ def read_session(root: Path, calibration: Path | None = None) -> SessionRecordin
     if np.any(ids != np.round(ids)) or np.any(ids < 0) or len(np.unique(ids)) != len(ids):
         raise InputError(frames_path, "frame", "frame numbers must be unique non-negative integers")
     stamps = frames[:, 1]
-    pose_t, T_odom_tracker = _poses(_inside(root, files.poses, "poses"))
+    pose_t, T_odom_tracker = read_poses(_inside(root, files.poses, "poses"))
     grip = read_numeric_csv(_inside(root, files.gripper, "gripper"), ("timestamp_s", "width_m"))
     cal_path = Path(calibration) if calibration else _inside(root, files.calibration, "calibration")
     cal = read_calibration(cal_path) if (calibration or cal_path.is_file()) else None
