@@ -118,7 +118,7 @@ def test_hand_eye_refuses_poses_out_of_step_with_the_images():
 
 
 def test_hand_eye_needs_rotation_about_two_axes():
-    truth, views, T_odom_tracker = projected_views(0)
+    _, views, T_odom_tracker = projected_views(0)
     still = np.repeat(T_odom_tracker[:1], len(views), axis=0)
     with pytest.raises(ValueError, match="turned too little"):
         solve_hand_eye(still, views, INTRINSICS.K())
@@ -218,7 +218,7 @@ def test_mount_offsets_as_matrix_or_translation_and_angles(tmp_path):
     np.testing.assert_array_equal(T, rig.T_tracker_ee())
     assert solve.method == "mount CAD offsets" and list(solve.inputs) == ["mount.yaml"]
     path.write_text(yaml.safe_dump({"T_tracker_ee": np.eye(4).tolist(), "translation_m": [0, 0, 0]}))
-    with pytest.raises(InputError, match="mount.yaml: T_tracker_ee: give either"):
+    with pytest.raises(InputError, match=r"mount\.yaml: T_tracker_ee: give either"):
         solves.mount_offsets(path)
 
 
