@@ -9,6 +9,18 @@ from pydantic import BaseModel, ConfigDict, Field
 from schemas.camera import Intrinsics
 
 
+class RecordingStatus(BaseModel):
+    """Written by ``umigen record``: ``complete`` is false while it records and turns true on a clean stop,
+    so a session whose recorder died says so (``ingest`` then reads it up to its last complete frame)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    recorder: str = Field(min_length=1, description="program and SDK that recorded, with versions")
+    complete: bool
+    devices: list[str] = Field(default_factory=list, description="device names and serial numbers")
+    stopped_by: str | None = Field(default=None, description="what ended a complete recording")
+
+
 class SessionManifest(BaseModel):
     """``session.json``: what was recorded, with which depth camera, at what depth scale."""
 
@@ -20,3 +32,4 @@ class SessionManifest(BaseModel):
     intrinsics: Intrinsics
     depth_scale: float = Field(gt=0, allow_inf_nan=False, description="metres per depth unit")
     notes: str | None = None
+    recording: RecordingStatus | None = Field(default=None, description="absent: not from umigen record")

@@ -13,21 +13,27 @@ POSE_COLUMNS = ("timestamp_s", "tx", "ty", "tz", "qx", "qy", "qz", "qw")
 QUATERNION_NORM_TOLERANCE = 1e-3
 
 
-def read_numeric_csv(path: Path, columns: tuple[str, ...]) -> np.ndarray:
+def read_numeric_csv(path: Path, columns: tuple[str, ...], cut_short: bool = False) -> np.ndarray:
     """Rows of ``path`` as a (R, len(columns)) float64 array; the header must be exactly ``columns``.
 
     Every value must parse as a finite number; a column named ``timestamp_s`` must be strictly
     increasing. Blank rows are skipped. Errors name the file, the line (as in the file) and the column.
+    ``cut_short``: the file's writer may have died mid-line, so a last line without its line end is left
+    out.
     """
-    return _read_numeric_csv(path, columns)[0]
+    return _read_numeric_csv(path, columns, cut_short)[0]
 
 
-def _read_numeric_csv(path: Path, columns: tuple[str, ...]) -> tuple[np.ndarray, list[int]]:
+def _read_numeric_csv(
+    path: Path, columns: tuple[str, ...], cut_short: bool = False
+) -> tuple[np.ndarray, list[int]]:
     """``read_numeric_csv``'s array and the file line of each of its rows."""
     if not path.is_file():
         raise InputError(path, "<file>", "missing")
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
+    text = path.read_text()
+    if cut_short and text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    rows = list(csv.reader(text.splitlines()))
     if not rows or tuple(c.strip() for c in rows[0]) != columns:
         got = ",".join(rows[0]) if rows else "<empty file>"
         raise InputError(path, "header", f"expected {','.join(columns)}, got {got}")
@@ -54,9 +60,10 @@ def _read_numeric_csv(path: Path, columns: tuple[str, ...]) -> tuple[np.ndarray,
     return out, [line for line, _ in body]
 
 
-def read_pose_csv(path: Path) -> np.ndarray:
-    """A ``poses.csv`` (``POSE_COLUMNS``) as (R, 8) float64; every quaternion must be unit norm."""
-    table, lines = _read_numeric_csv(path, POSE_COLUMNS)
+def read_pose_csv(path: Path, cut_short: bool = False) -> np.ndarray:
+    """A ``poses.csv`` (``POSE_COLUMNS``) as (R, 8) float64; every quaternion must be unit norm.
+    ``cut_short`` as for ``read_numeric_csv``."""
+    table, lines = _read_numeric_csv(path, POSE_COLUMNS, cut_short)
     norms = np.linalg.norm(table[:, 4:8], axis=1)
     bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE)
     if bad.size:

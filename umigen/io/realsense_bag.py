@@ -136,7 +136,9 @@ def bag_to_session(
             if written.domain in HOST_CLOCK_DOMAINS:
                 update["created_at"] = datetime.fromtimestamp(written.first_depth_s, UTC)
             manifest = manifest.model_copy(update=update)
-            (staging / "session.json").write_text(manifest.model_dump_json(indent=2) + "\n")
+            (staging / "session.json").write_text(
+                manifest.model_dump_json(indent=2, exclude_none=True) + "\n"
+            )
             os.rename(staging, out)
         except BaseException:
             shutil.rmtree(created or staging, ignore_errors=True)

@@ -2,8 +2,16 @@
 
 ```
 <session>/session.json  frames.csv  depth/000000.png  [color/000000.png]  poses.csv  gripper.csv
-          [calibration.yaml]
+          [calibration.yaml]  [pose_confidence.csv]
 ```
+
+``pose_confidence.csv`` (``timestamp_s,confidence``, optional) is the tracker's confidence (a T265's
+0 failed, 1 low, 2 medium, 3 high) as ``umigen record`` writes it.
+
+A session whose manifest says ``recording.complete: false`` was cut short (its recorder died): it is
+read up to its last complete frame: a CSV's last line without its line end is left out, and so are
+the frames after the last one with its image written and inside the pose and gripper streams' span.
+``SessionRecording.cut_short`` says what was left out.
 
 ``session.json`` may name other relative locations for these in an optional ``files`` object
 (``{"frames": ..., "poses": ..., "gripper": ..., "depth_dir": ..., "color_dir": ...}``); every path must
@@ -41,6 +49,7 @@ class SessionFiles(BaseModel):
     depth_dir: str = "depth"
     color_dir: str = "color"
     calibration: str = "calibration.yaml"
+    confidence: str = "pose_confidence.csv"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,7 +57,9 @@ class SessionRecording:
     """A parsed session: timestamps and streams in memory, images read on demand.
 
     ``frame_timestamps_s`` (T,), ``pose_timestamps_s`` (K,), ``T_odom_tracker`` (K, 4, 4),
-    ``gripper_timestamps_s`` (G,), ``gripper_width_m`` (G,).
+    ``gripper_timestamps_s`` (G,), ``gripper_width_m`` (G,); ``confidence`` (C, 2) timestamps and tracker
+    confidence, or None without ``pose_confidence.csv``; ``cut_short``: None for a complete recording,
+    else what of it was read.
     """
 
     root: Path
@@ -61,6 +72,8 @@ class SessionRecording:
     gripper_timestamps_s: np.ndarray
     gripper_width_m: np.ndarray
     calibration: Calibration | None
+    confidence: np.ndarray | None = None
+    cut_short: str | None = None
 
     @property
     def num_frames(self) -> int:
@@ -159,9 +172,9 @@ def write_calibration(path: Path, calibration: Calibration) -> Path:
     return path
 
 
-def read_poses(path: Path) -> tuple[np.ndarray, np.ndarray]:
+def read_poses(path: Path, cut_short: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """A ``poses.csv``: timestamps (K,) s and ``T_odom_tracker`` (K, 4, 4)."""
-    table = read_pose_csv(path)
+    table = read_pose_csv(path, cut_short)
     quat = table[:, 4:8]
     norms = np.linalg.norm(quat, axis=1)
     T = np.zeros((len(table), 4, 4))
@@ -181,14 +194,21 @@ def read_session(root: Path, calibration: Path | None = None) -> SessionRecordin
     if not root.is_dir():
         raise InputError(root, "<folder>", "session folder not found")
     manifest, files = read_manifest(root)
+    partial = manifest.recording is not None and not manifest.recording.complete
     frames_path = _inside(root, files.frames, "frames")
-    frames = read_numeric_csv(frames_path, ("frame", "timestamp_s"))
+    frames = read_numeric_csv(frames_path, ("frame", "timestamp_s"), partial)
     ids = frames[:, 0]
     if np.any(ids != np.round(ids)) or np.any(ids < 0) or len(np.unique(ids)) != len(ids):
         raise InputError(frames_path, "frame", "frame numbers must be unique non-negative integers")
     stamps = frames[:, 1]
-    pose_t, T_odom_tracker = read_poses(_inside(root, files.poses, "poses"))
-    grip = read_numeric_csv(_inside(root, files.gripper, "gripper"), ("timestamp_s", "width_m"))
+    pose_t, T_odom_tracker = read_poses(_inside(root, files.poses, "poses"), partial)
+    grip = read_numeric_csv(_inside(root, files.gripper, "gripper"), ("timestamp_s", "width_m"), partial)
+    confidence_path = _inside(root, files.confidence, "confidence")
+    confidence = (
+        read_numeric_csv(confidence_path, ("timestamp_s", "confidence"), partial)
+        if confidence_path.is_file()
+        else None
+    )
     cal_path = Path(calibration) if calibration else _inside(root, files.calibration, "calibration")
     cal = read_calibration(cal_path) if (calibration or cal_path.is_file()) else None
     rec = SessionRecording(
@@ -202,8 +222,33 @@ def read_session(root: Path, calibration: Path | None = None) -> SessionRecordin
         gripper_timestamps_s=grip[:, 0],
         gripper_width_m=grip[:, 1],
         calibration=cal,
+        confidence=confidence,
     )
+    if partial:
+        rec = _last_complete_frame(rec)
     for i in range(rec.num_frames):
         if not rec.depth_path(i).is_file():
-            raise InputError(rec.depth_path(i), "depth", f"image missing for frame {int(ids[i])}")
+            raise InputError(rec.depth_path(i), "depth", f"image missing for frame {int(rec.frame_ids[i])}")
     return rec
+
+
+def _last_complete_frame(rec: SessionRecording) -> SessionRecording:
+    """``rec`` (cut short) up to its last complete frame: the frames before the first one whose images are
+    missing or that the pose and gripper streams do not cover; ``cut_short`` says how many it keeps."""
+    t = rec.frame_timestamps_s
+    covered = (t <= min(rec.pose_timestamps_s[-1], rec.gripper_timestamps_s[-1])) & (
+        t >= max(rec.pose_timestamps_s[0], rec.gripper_timestamps_s[0])
+    )
+    written = np.array(
+        [
+            rec.depth_path(i).is_file() and (not rec.has_color() or rec.color_path(i).is_file())
+            for i in range(len(t))
+        ]
+    )
+    missing = np.flatnonzero(~(covered & written))
+    n = int(missing[0]) if missing.size else len(t)
+    if n == 0:
+        raise InputError(rec.root / "session.json", "recording", "cut short before its first complete frame")
+    note = f"recording cut short (not stopped cleanly): read {n} of {len(t)} frames, to t = {t[n - 1]:.3f} s"
+    keep = slice(0, n)
+    return dataclasses.replace(rec, frame_ids=rec.frame_ids[keep], frame_timestamps_s=t[keep], cut_short=note)
