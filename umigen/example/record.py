@@ -223,7 +223,9 @@ def record_session(
     colors = np.array([m.color for m in meshes])
 
     with atomic_dir(dest) as out:
-        (out / "session.json").write_text(json.dumps(manifest.model_dump(mode="json", exclude_none=True), indent=2) + "\n")
+        (out / "session.json").write_text(
+            json.dumps(manifest.model_dump(mode="json", exclude_none=True), indent=2) + "\n"
+        )
         write_calibration(out / "calibration.yaml", calibration)
         _write_csv(
             out / "frames.csv", "frame,timestamp_s", [np.arange(len(t_frames)), t_frames], ["%d", "%.6f"]
