@@ -34,6 +34,15 @@ def table(key: str, rows: Sequence[dict[str, Any]], description: str) -> None:
     create_table_artifact(key=key, table=list(rows), description=description)
 
 
+def key(*parts: str) -> str:
+    """An artifact key from ``parts``: lowercase letters, digits and dashes only, as Prefect requires."""
+    return re.sub(r"[^a-z0-9-]+", "-", "-".join(parts).lower()).strip("-")
+
+
+def markdown(key: str, text: str, description: str) -> None:
+    create_markdown_artifact(key=key, markdown=text, description=description)
+
+
 def summary(key: str, title: str, fields: dict[str, Any], extra: str = "") -> None:
     """A markdown artifact: ``title`` then a two-column table of ``fields`` (and ``extra`` below)."""
     lines = [f"# {title}", "", "| | |", "|---|---|"]

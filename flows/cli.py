@@ -15,6 +15,7 @@ from typing import Annotated
 
 import typer
 
+from flows import field_cli
 from flows.cli_support import Progress, Session, user_errors
 
 app = typer.Typer(
@@ -66,10 +67,14 @@ def ingest(
     points: Annotated[int, typer.Option(help="points per frame")] = 4096,
     voxel_m: Annotated[float, typer.Option(help="voxel size of the thinning before FPS (m)")] = 0.004,
     events: Annotated[bool, typer.Option(help="emit umigen.session.collected per session")] = True,
+    allow_unhealthy: Annotated[
+        bool, typer.Option(help="ingest sessions whose health check (umigen check) fails")
+    ] = False,
     results: Results = None,
     verbose: Verbose = False,
 ) -> None:
-    """Ingest session folder(s): calibrate to episodes and materialise them as one dataset version."""
+    """Ingest session folder(s): check their health, calibrate to episodes and materialise them as one
+    dataset version."""
     session = Session(verbose)
     with user_errors():
         from tasks.checks import check_dataset_uri, check_distinct, check_session, check_tag_free
@@ -88,11 +93,14 @@ def ingest(
             points=points,
             voxel_m=voxel_m,
             emit_events=events,
+            allow_unhealthy=allow_unhealthy,
             results=results,
         )
         session.ready()
         with Progress().shown():
             r = collect(params)
+    for note in r.notes:
+        typer.echo(f"note: {note}", err=True)
     typer.echo(f"{r.dataset}@{r.version} (tag {r.tag}): {', '.join(r.episode_ids)} ({r.written} written)")
 
 
@@ -518,6 +526,9 @@ def data_restore(
 
         new = restore_version(uri, int(version) if version.isdigit() else version)
     typer.echo(f"{uri}@{new}")
+
+
+field_cli.register(app)
 
 
 def main() -> None:

@@ -1,7 +1,11 @@
-"""The ``collect`` flow: session folder(s) → calibrated episodes → ONE tagged Lance commit → events.
+"""The ``collect`` flow: session folder(s) → health check → calibrated episodes → ONE tagged Lance
+commit → events.
 
-After the commit, each session emits ``umigen.session.collected`` (flows.events), which the
-collection-triggered deployment (deploy/) reacts to.
+Each session's health report (``umigen.health``) is attached to the run as a markdown artifact; a
+failing session stops the flow before anything is written unless ``allow_unhealthy``. After the
+commit, each session emits ``umigen.session.collected`` (flows.events), which the
+collection-triggered deployment (deploy/) reacts to. A session's calibration file is named in the
+commit's lineage by its SHA-256 (``calibrations``: episode id -> hash).
 """
 
 from __future__ import annotations
@@ -15,7 +19,8 @@ from flows import artifacts
 from flows.events import emit_session_collected
 from flows.models import CollectParams, CollectResult
 from tasks.caching import bind, code_version, episode_hash, fingerprint, remembering_hashes
-from tasks.ingest import INGEST_CODE, IngestOptions, ingest_session
+from tasks.health import check_session_health, refuse_unhealthy
+from tasks.ingest import INGEST_CODE, IngestOptions, calibration_sha256, ingest_session
 from tasks.materialise import commit_episodes
 
 
@@ -26,7 +31,17 @@ def collect(params: CollectParams) -> CollectResult:
     options = IngestOptions(points=params.points, voxel_m=params.voxel_m)
     sessions = [s.resolve() for s in params.sessions]
     calibration = params.calibration.resolve() if params.calibration else None
-    futures = [ingest_t.submit(s, calibration, options) for s in sessions]
+    health_t = bind(check_session_health, params.results)
+    checks = [health_t.submit(s, calibration) for s in sessions]  # alongside the ingests: refused
+    futures = [ingest_t.submit(s, calibration, options) for s in sessions]  # before the commit
+    reports = [f.result() for f in checks]
+    for report in reports:
+        artifacts.markdown(
+            artifacts.key("health", report.session_id), report.to_markdown(), f"health of {report.session_id}"
+        )
+    if not params.allow_unhealthy:
+        for report in reports:
+            refuse_unhealthy(report)
     episodes = [f.result() for f in futures]
     ids = [e.meta.episode_id for e in episodes]
     name = ids[0] if len(ids) == 1 else "collected"
@@ -41,6 +56,10 @@ def collect(params: CollectParams) -> CollectResult:
                 "flow": "collect",
                 "sessions": json.dumps([s.name for s in sessions]),
                 "code_version": code_version(INGEST_CODE),
+                "calibrations": json.dumps(
+                    {eid: calibration_sha256(s, calibration) for eid, s in zip(ids, sessions, strict=True)},
+                    sort_keys=True,
+                ),
             },
             flow_run_id=str(flow_run.id),
         ).result
@@ -66,4 +85,10 @@ def collect(params: CollectParams) -> CollectResult:
         episode_ids=ids,
         sessions=[str(s) for s in sessions],
         written=written.episodes_written,
+        notes=[f"{r.session_id}: {note}" for r in reports for note in r.notes]
+        + [
+            f"{r.session_id}: ingested although its health failed ({r.reasons()})"
+            for r in reports
+            if not r.passed
+        ],
     )

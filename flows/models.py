@@ -30,6 +30,7 @@ class CollectParams(_Params):
     points: int = Field(default=4096, gt=0)
     voxel_m: float = Field(default=0.004, ge=0)
     emit_events: bool = Field(default=True, description="emit umigen.session.collected per session")
+    allow_unhealthy: bool = Field(default=False, description="ingest sessions whose health check fails")
 
 
 class CollectResult(BaseModel):
@@ -40,6 +41,7 @@ class CollectResult(BaseModel):
     episode_ids: list[str]
     sessions: list[str]
     written: int
+    notes: list[str] = Field(default_factory=list, description="cut-short sessions, health overridden")
 
 
 class GenerateParams(_Params):

@@ -10,7 +10,8 @@ from schemas.episode import Episode
 from tasks.caching import cached
 from tasks.progress import report
 from umigen.calibration import IngestOptions, calibrate_session
-from umigen.io.session_folder import read_session
+from umigen.io.file_hash import file_sha256
+from umigen.io.session_folder import read_manifest, read_session
 
 INGEST_CODE = ("umigen.calibration", "umigen.io.session_folder", "umigen.io.csv_tables", "umigen.geometry")
 
@@ -25,3 +26,10 @@ def ingest_session(
     return calibrate_session(
         rec, None, options or IngestOptions(), progress=lambda i: report(step, i, rec.num_frames)
     )
+
+
+def calibration_sha256(session: Path, calibration: Path | None = None) -> str:
+    """SHA-256 of the calibration file ``session`` is ingested with (``calibration``, else its own)."""
+    if calibration is None:
+        calibration = Path(session) / read_manifest(Path(session))[1].calibration
+    return file_sha256(calibration)
