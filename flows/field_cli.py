@@ -4,6 +4,7 @@ their work lazily, so ``umigen --help`` stays fast."""
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import Annotated
 
@@ -106,6 +107,90 @@ def calibrate(
         typer.echo(f"  {name}: {solve.method}" + (f"; {residuals}" if residuals else ""))
 
 
+def record(
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="session folder to create (DESIGN.md §4.1)")
+    ] = None,
+    bag: Annotated[
+        Path | None, typer.Option(help="record a librealsense recording played back instead of cameras")
+    ] = None,
+    gripper: Annotated[
+        str, typer.Option(help="gripper signal: serial:PORT[@BAUD] | keyboard (space toggles) | file:PATH")
+    ] = "keyboard",
+    gripper_map: Annotated[
+        str | None, typer.Option(help="OFFSET,SCALE: width_m = OFFSET + SCALE * serial reading")
+    ] = None,
+    poses: Annotated[Path | None, typer.Option(help="poses.csv to use instead of a tracking camera")] = None,
+    calibration: Annotated[Path | None, typer.Option(help="calibration.yaml copied into the session")] = None,
+    session_id: Annotated[str | None, typer.Option(help="default: the folder's name")] = None,
+    task: Annotated[str, typer.Option(help="what is demonstrated")] = "unknown",
+    duration: Annotated[float | None, typer.Option(help="stop after this many seconds")] = None,
+    max_frames: Annotated[int | None, typer.Option(help="stop after this many depth frames")] = None,
+    width: Annotated[int | None, typer.Option(help="depth mode of a live camera")] = None,
+    height: Annotated[int | None, typer.Option(help="depth mode of a live camera")] = None,
+    fps: Annotated[int | None, typer.Option(help="depth mode of a live camera")] = None,
+    dataset: Annotated[
+        str | None, typer.Option(help="then ingest the session here (emits umigen.session.collected)")
+    ] = None,
+    allow_unhealthy: Annotated[bool, typer.Option(help="with --dataset: ingest even if unhealthy")] = False,
+    list_devices: Annotated[
+        bool, typer.Option("--list", help="list devices and what the SDK drives")
+    ] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="show Prefect's logs")] = False,
+) -> None:
+    """Record a session from RealSense devices (depth + colour, 6-DoF pose, gripper), written as it goes;
+    Ctrl-C stops cleanly. Shows live counters; with --dataset the session is then ingested."""
+    with user_errors():
+        from tasks.record import device_report, record_session
+
+        if list_devices:
+            for line in device_report():
+                typer.echo(line)
+            return
+        from schemas.errors import InputError
+
+        if out is None:
+            raise InputError("<command line>", "--out", "required (the session folder to create)")
+        if (width is None) != (height is None):
+            raise InputError("<command line>", "--width/--height", "give both or neither")
+        with _live_counters() as tick:
+            session = record_session(
+                out,
+                bag=bag,
+                gripper=gripper,
+                gripper_map=gripper_map,
+                poses=poses,
+                calibration=calibration,
+                session_id=session_id,
+                task=task,
+                duration_s=duration,
+                max_frames=max_frames,
+                size=(width, height) if width is not None else None,
+                fps=fps,
+                tick=tick,
+            )
+    typer.echo(f"{session}")
+    if dataset is not None:
+        from flows.cli import ingest
+
+        ingest([session], dataset, calibration=None, allow_unhealthy=allow_unhealthy, verbose=verbose)
+
+
+@contextlib.contextmanager
+def _live_counters():
+    """A ``tick(stats)`` that redraws the recorder's counters on stderr (silent when not a terminal)."""
+    from rich.console import Console
+    from rich.live import Live
+    from rich.text import Text
+
+    console = Console(stderr=True)
+    if not console.is_terminal:
+        yield lambda stats: None
+        return
+    with Live(Text("starting…"), console=console, refresh_per_second=4, transient=True) as live:
+        yield lambda stats: live.update(Text("\n".join(stats.lines())))
+
+
 def register(app: typer.Typer) -> None:
-    app.command()(check)
-    app.command()(calibrate)
+    for command in (check, calibrate, record):
+        app.command()(command)

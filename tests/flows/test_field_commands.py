@@ -122,3 +122,44 @@ def test_calibrate_refuses_a_bad_fit_and_writes_nothing(clean, tmp_path):
 def test_calibrate_names_what_is_missing(tmp_path):
     r = CliRunner().invoke(app, ["calibrate", "-o", str(tmp_path / "c.yaml")])
     assert r.exit_code == 2 and "<command line>: --mount: needed for T_tracker_ee" in r.output
+
+
+def test_record_plays_a_bag_into_a_session_and_ingests_it(clean, prefect_api, tmp_path, monkeypatch):
+    """``umigen record --bag``: the recorder fed by a played-back recording; with ``--dataset`` the
+    session is ingested (the fixture's depth is no real scene, so the health check fails and
+    ``--allow-unhealthy`` goes on)."""
+    from tests.io.test_realsense_record import BAG
+
+    monkeypatch.setenv("PREFECT_API_URL", prefect_api)  # the harness's API, not a server per command
+    with np.load(BAG.with_suffix(".npz")) as truth:
+        t = truth["depth_timestamp_ms"] / 1000.0
+    gripper = tmp_path / "gripper.csv"
+    gripper.write_text(f"timestamp_s,width_m\n{t[0] - 0.1!r},0.08\n{t[-1] + 0.1!r},0.02\n")
+    args = [
+        "record",
+        "--bag",
+        str(BAG),
+        "--gripper",
+        f"file:{gripper}",
+        "--calibration",
+        str(clean / "calibration.yaml"),
+    ]
+    r = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "s"), "--task", "pick"])
+    assert r.exit_code == 0, r.output
+    manifest = json.loads((tmp_path / "s" / "session.json").read_text())
+    assert manifest["recording"]["complete"] and manifest["session_id"] == "s"
+    assert (tmp_path / "s" / "calibration.yaml").read_bytes() == (clean / "calibration.yaml").read_bytes()
+    out = tmp_path / "ds"
+    refused = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "s2"), "--dataset", str(out)])
+    assert refused.exit_code == 2 and "s2: health: failed" in refused.output and not out.exists()
+    ok = CliRunner().invoke(
+        app, [*args, "--out", str(tmp_path / "s3"), "--dataset", str(out), "--allow-unhealthy"]
+    )
+    assert ok.exit_code == 0 and f"{out}@1" in ok.output
+
+
+def test_record_needs_an_out_folder_unless_listing(tmp_path):
+    r = CliRunner().invoke(app, ["record"])
+    assert r.exit_code == 2 and "--out: required" in r.output
+    listed = CliRunner().invoke(app, ["record", "--list"])
+    assert listed.exit_code == 0 and listed.output.startswith("librealsense (pyrealsense2) ")
