@@ -28,7 +28,7 @@ from umigen.policy.common.diffusion import Diffusion3DPolicy
 from umigen.policy.constants import CONFIG_FILE
 from umigen.policy.factory import make_processor
 from umigen.policy.report import write_report
-from umigen.policy.rollout import Env, ObservationWindow, rollout
+from umigen.policy.rollout import Env, ObservationWindow, actor, observed_points, rollout
 
 EnvFactory = Callable[..., Env]  # (task, robot, *, points, camera_size, seed, views) -> Env
 Job = tuple[str, str, list[int]]  # task, robot, trial indices
@@ -54,15 +54,13 @@ def run_job(
     """The trials of one job on one freshly made environment: (success, steps) per trial."""
     task, robot, trials = job
     config = policy.config
-    points = config.points.source_points or config.shape_meta.num_points
     views = (config.points.camera,)  # render only the camera the policy reads
-    env = env_factory(task, robot, points=points, camera_size=camera_size, seed=seed, views=views)
+    env = env_factory(
+        task, robot, points=observed_points(config), camera_size=camera_size, seed=seed, views=views
+    )
     window = ObservationWindow(config, make_processor(config))
     generator = torch.Generator()
-
-    def act(obs: dict[str, torch.Tensor]) -> np.ndarray:
-        return policy.predict_action(obs, generator)[0].numpy()
-
+    act = actor(policy, generator)
     results = []
     try:
         for trial in trials:

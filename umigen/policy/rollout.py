@@ -65,6 +65,21 @@ class ObservationWindow:
         }
 
 
+def actor(policy: Any, generator: torch.Generator) -> Policy:
+    """The ``Policy`` callable of a loaded ``Diffusion3DPolicy``: its action chunk, noise from
+    ``generator``."""
+
+    def act(obs: dict[str, torch.Tensor]) -> np.ndarray:
+        return policy.predict_action(obs, generator)[0].numpy()
+
+    return act
+
+
+def observed_points(config: DP3Config | IDP3Config) -> int:
+    """How many points per frame the policy's camera must deliver (before its own processing)."""
+    return config.points.source_points or config.shape_meta.num_points
+
+
 def rollout(env: Env, policy: Policy, window: ObservationWindow, seed: int) -> tuple[bool, int]:
     """Run one trial from ``env.reset(seed)``; returns (success, environment steps taken)."""
     window.reset(env.reset(seed))
