@@ -191,6 +191,73 @@ def _live_counters():
         yield lambda stats: live.update(Text("\n".join(stats.lines())))
 
 
+def deploy(
+    checkpoint: Annotated[Path, typer.Option(help="checkpoint folder (umigen train's --out or one inside)")],
+    robot: Annotated[str, typer.Option(help="ur5 (or another UR: ur3, ur5e, ur10, …) | sim")],
+    host: Annotated[str | None, typer.Option(help="the arm's address (UR)")] = None,
+    calibration: Annotated[
+        Path | None, typer.Option(help="calibration.yaml of the wrist camera (T_ee_cam, depth range) (UR)")
+    ] = None,
+    workspace: Annotated[
+        tuple[float, float, float, float, float, float] | None,
+        typer.Option(help="TCP box in the base frame: x0 y0 z0 x1 y1 z1 (m) (UR: required)"),
+    ] = None,
+    max_speed: Annotated[float, typer.Option(help="m/s")] = 0.25,
+    max_rotation: Annotated[float, typer.Option(help="degrees/s")] = 90.0,
+    rate: Annotated[float | None, typer.Option(help="control rate, Hz (default: UR 10, sim 20)")] = None,
+    steps: Annotated[int | None, typer.Option(help="control steps (default: UR 300, sim the task's)")] = None,
+    dry_run: Annotated[bool, typer.Option(help="print each target; move nothing")] = False,
+    seed: int = 0,
+    gripper_pin: Annotated[int | None, typer.Option(help="UR digital output driving the gripper")] = None,
+    gripper_closed_below: Annotated[
+        float | None,
+        typer.Option(help="close when the action's gripper width is below this (m); default: >0"),
+    ] = None,
+    base_pose: Annotated[
+        Path | None, typer.Option(help="robot_base.yaml: T_base_robot (default: the arm's base is the base)")
+    ] = None,
+    camera_bag: Annotated[
+        Path | None, typer.Option(help="play this recording as the wrist camera (a rehearsal)")
+    ] = None,
+    task: Annotated[str, typer.Option(help="sim task")] = "Lift",
+    arm: Annotated[str, typer.Option(help="sim arm")] = "Panda",
+) -> None:
+    """Run a policy on an arm: wrist camera → the training point pipeline → policy → target pose, held
+    to the workspace and speed limits; any error stops the arm. --robot sim runs it in simulation."""
+    with user_errors():
+        from schemas.robot import RobotLimits
+        from tasks.deploy import DeployRequest, run_deploy
+
+        limits = None
+        if workspace is not None or rate is not None:
+            default_rate = 20.0 if robot == "sim" else 10.0
+            box = (tuple(workspace[:3]), tuple(workspace[3:])) if workspace else None
+            if box is None:
+                from schemas.errors import InputError
+
+                raise InputError("<command line>", "--workspace", "required with --rate")
+            limits = RobotLimits(
+                workspace_m=box, max_speed_m_s=max_speed, max_rotation_deg_s=max_rotation,
+                control_hz=rate or default_rate,
+            )  # fmt: skip
+        request = DeployRequest(
+            checkpoint=checkpoint, robot=robot, limits=limits, steps=steps, dry_run=dry_run, seed=seed,
+            host=host, calibration=calibration, gripper_pin=gripper_pin,
+            gripper_closed_below_m=gripper_closed_below, base_pose=base_pose, camera_bag=camera_bag,
+            sim_task=task, sim_arm=arm,
+        )  # fmt: skip
+
+        def report(step) -> None:
+            if dry_run or step.clipped:
+                xyz = " ".join(f"{v:+.4f}" for v in step.sent[:3])
+                note = " (clipped into the workspace)" if step.clipped else ""
+                typer.echo(f"step {step.index}: target xyz {xyz} m, gripper {step.sent[9]:+.3f}{note}")
+
+        result = run_deploy(request, report)
+    verdict = "success" if result.success else ("dry run" if dry_run else "done")
+    typer.echo(f"{verdict}: {result.steps} steps, {result.clipped} targets clipped, {result.slowed} slowed")
+
+
 def register(app: typer.Typer) -> None:
-    for command in (check, calibrate, record):
+    for command in (check, calibrate, record, deploy):
         app.command()(command)

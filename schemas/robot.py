@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from schemas.calibration import wrap_matrices
+from schemas.transform import Transform
+
 
 class RobotLimits(BaseModel):
     """Every target sent to the arm: its TCP inside ``workspace_m`` (base frame, [min, max] corners), at
@@ -29,3 +32,16 @@ class RobotLimits(BaseModel):
     @property
     def period_s(self) -> float:
         return 1.0 / self.control_hz
+
+
+class RobotBase(BaseModel):
+    """``robot_base.yaml``: the arm's own base frame in the policy's base frame (``T_base_robot``)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    T_base_robot: Transform
+
+    @model_validator(mode="before")
+    @classmethod
+    def _wrap_matrix(cls, data: object) -> object:
+        return wrap_matrices(data, ("T_base_robot",))

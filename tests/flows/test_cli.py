@@ -31,6 +31,10 @@ VERBS = [
     ["pipeline"],
     ["serve"],
     ["sim", "collect"],
+    ["check"],
+    ["calibrate"],
+    ["record"],
+    ["deploy"],
     *[["data", v] for v in ("versions", "tags", "show", "diff", "export", "restore")],
 ]
 

@@ -69,10 +69,15 @@ def test_an_arm_outside_the_workspace_is_not_driven():
 
 
 @pytest.fixture(scope="module")
-def policy(tmp_path_factory):
+def checkpoint(tmp_path_factory) -> Path:
     """A tiny DP3 trained on the toy task: its targets pay no heed to this arm's workspace."""
     uri = write_toy_dataset(tmp_path_factory.mktemp("toy") / "dataset")
-    return load_policy(train(tiny_train(uri, tmp_path_factory.mktemp("run"))))
+    return train(tiny_train(uri, tmp_path_factory.mktemp("run")))
+
+
+@pytest.fixture(scope="module")
+def policy(checkpoint):
+    return load_policy(checkpoint)
 
 
 CALIBRATION = Calibration(
@@ -178,3 +183,18 @@ def test_deploy_drives_the_simulator_through_the_limits(policy):
     lo, hi = np.array(limits.workspace_m)
     assert all(np.all(s[:3] >= lo) and np.all(s[:3] <= hi) for s in sent)
     assert backend.env._env is None  # closed
+
+
+def test_the_deploy_command_dry_runs_in_simulation_and_checks_its_input(checkpoint):
+    from typer.testing import CliRunner
+
+    from flows.cli import app
+
+    args = ["deploy", "--checkpoint", str(checkpoint)]
+    r = CliRunner().invoke(app, [*args, "--robot", "sim", "--steps", "4", "--dry-run"])
+    assert r.exit_code == 0, r.output
+    assert r.output.count("step ") == 4 and "dry run: 4 steps" in r.output
+    missing = CliRunner().invoke(app, [*args, "--robot", "ur5", "--calibration", "c.yaml"])
+    assert missing.exit_code == 2 and "--host: required with --robot ur5" in missing.output
+    unknown = CliRunner().invoke(app, [*args, "--robot", "kuka"])
+    assert unknown.exit_code == 2 and "--robot: expected one of ur3" in unknown.output

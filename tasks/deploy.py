@@ -1,0 +1,103 @@
+"""``umigen deploy``: a checkpoint on a real arm (``ur_rtde``) or in the simulator (``umigen.robot``)."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from schemas.errors import InputError
+from schemas.robot import RobotBase, RobotLimits
+from tasks.optional import require
+
+UR_ROBOTS = ("ur3", "ur3e", "ur5", "ur5e", "ur10", "ur10e", "ur16e", "ur20")
+ROBOTS = (*UR_ROBOTS, "sim")
+
+
+@dataclasses.dataclass(frozen=True)
+class DeployRequest:
+    """What ``umigen deploy`` was asked (see its options)."""
+
+    checkpoint: Path
+    robot: str
+    limits: RobotLimits | None
+    steps: int | None = None
+    dry_run: bool = False
+    seed: int = 0
+    host: str | None = None
+    calibration: Path | None = None
+    gripper_pin: int | None = None
+    gripper_closed_below_m: float | None = None
+    base_pose: Path | None = None
+    camera_bag: Path | None = None
+    sim_task: str = "Lift"
+    sim_arm: str = "Panda"
+
+
+def check_request(request: DeployRequest) -> None:
+    """One line for what is missing or wrong, before anything connects."""
+    if request.robot not in ROBOTS:
+        raise InputError(
+            "<command line>", "--robot", f"expected one of {', '.join(ROBOTS)}, got {request.robot!r}"
+        )
+    if request.robot == "sim":
+        return
+    for flag, value in (
+        ("--host", request.host),
+        ("--calibration", request.calibration),
+        ("--workspace", request.limits),
+    ):
+        if value is None:
+            raise InputError("<command line>", flag, f"required with --robot {request.robot}")
+
+
+@contextlib.contextmanager
+def _camera_source(bag: Path | None) -> Iterator:
+    from umigen.io.realsense_record import live_source, playback_source
+
+    if bag is None:
+        yield live_source()
+    else:
+        with playback_source(bag) as source:
+            yield source
+
+
+def run_deploy(request: DeployRequest, report: Callable) -> object:
+    """Load the checkpoint, build the backend, run; returns ``umigen.robot.deploy.DeployResult``."""
+    check_request(request)
+    load_policy = require("umigen.policy.checkpoint", "load_policy", "policy")
+    observed_points = require("umigen.policy.rollout", "observed_points", "policy")
+    deploy = require("umigen.robot.deploy", "deploy", "policy")
+    policy = load_policy(request.checkpoint)
+    if request.robot == "sim":
+        spec = require("umigen.sim.spec", "task_spec", "sim")(request.sim_task)
+        rate = require("umigen.sim.spec", "CONTROL_FREQ_HZ", "sim")
+        limits = request.limits or RobotLimits(workspace_m=spec.workspace, max_speed_m_s=1.0, control_hz=rate)
+        backend = require("umigen.robot.sim_backend", "SimBackend", "sim")(
+            request.sim_task, request.sim_arm, points=observed_points(policy.config)
+        )
+        return deploy(policy, backend, limits, horizon=request.steps or spec.horizon, seed=request.seed,
+                      dry_run=request.dry_run, report=report)  # fmt: skip
+    from umigen.calibration.apply import IngestOptions
+    from umigen.io.session_folder import read_calibration
+    from umigen.io.yaml_model import read_yaml_model
+    from umigen.robot.ur_rtde_backend import GripperOutput, URBackend
+    from umigen.robot.wrist_camera import WristCamera
+
+    calibration = read_calibration(request.calibration)
+    T_base_robot = (
+        read_yaml_model(request.base_pose, RobotBase, "robot base").T_base_robot.as_array()
+        if request.base_pose
+        else None
+    )
+    gripper = (
+        GripperOutput(request.gripper_pin, request.gripper_closed_below_m)
+        if request.gripper_pin is not None
+        else None
+    )
+    with _camera_source(request.camera_bag) as source:
+        camera = WristCamera(source, calibration, IngestOptions(points=observed_points(policy.config)))
+        backend = URBackend(request.host, camera, request.limits, T_base_robot=T_base_robot, gripper=gripper)
+        return deploy(policy, backend, request.limits, horizon=request.steps or 300, seed=request.seed,
+                      dry_run=request.dry_run, report=report)  # fmt: skip
