@@ -22,6 +22,18 @@ class Intrinsics(BaseModel):
         """The (3, 3) float64 camera matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
+    def strided(self, stride: int) -> Intrinsics:
+        """Intrinsics of the image of every ``stride``-th pixel of each row and column (``image[::s, ::s]``:
+        pixel ``(u, v)`` there is pixel ``(s u, s v)`` here)."""
+        return Intrinsics(
+            width=len(range(0, self.width, stride)),
+            height=len(range(0, self.height, stride)),
+            fx=self.fx / stride,
+            fy=self.fy / stride,
+            cx=self.cx / stride,
+            cy=self.cy / stride,
+        )
+
     def scaled(self, factor: float) -> Intrinsics:
         """Intrinsics of the same camera with the image resized by ``factor``."""
         return Intrinsics(

@@ -40,17 +40,9 @@ def frame_cloud(
     near = float(valid.min()) if valid.size else depth_range_m[0]
     s = pixel_stride(intrinsics, near, voxel_m)
     if s > 1:
-        sub = Intrinsics(
-            width=len(range(0, intrinsics.width, s)),
-            height=len(range(0, intrinsics.height, s)),
-            fx=intrinsics.fx / s,
-            fy=intrinsics.fy / s,
-            cx=intrinsics.cx / s,
-            cy=intrinsics.cy / s,
-        )
         depth_m = depth_m[::s, ::s]
         color = color[::s, ::s] if color is not None else None
-        intrinsics = sub
+        intrinsics = intrinsics.strided(s)
     xyz, pix = deproject_depth(depth_m, intrinsics, depth_range_m)
     rgb = color.reshape(-1, 3)[pix].astype(np.float32) if color is not None else np.zeros_like(xyz)
     keep = voxel_downsample_indices(xyz, voxel_m) if voxel_m > 0 else np.arange(len(xyz))

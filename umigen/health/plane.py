@@ -40,14 +40,7 @@ def fit_plane(
 ) -> Plane | None:
     """The frame's dominant plane, or None when under ``MIN_INLIER_FRACTION`` of its points support one."""
     stride = max(1, int(np.sqrt(depth_m.size / (4 * SAMPLE_POINTS))))
-    sub = Intrinsics(
-        width=len(range(0, intrinsics.width, stride)),
-        height=len(range(0, intrinsics.height, stride)),
-        fx=intrinsics.fx / stride,
-        fy=intrinsics.fy / stride,
-        cx=intrinsics.cx / stride,
-        cy=intrinsics.cy / stride,
-    )
+    sub = intrinsics.strided(stride)
     points = deproject_depth(depth_m[::stride, ::stride], sub, depth_range_m)[0].astype(np.float64)
     if len(points) < MIN_INLIERS:
         return None

@@ -73,23 +73,15 @@ import pyrealsense2 as rs
 from PIL import Image
 from pydantic import ValidationError
 
-from schemas.camera import Intrinsics
 from schemas.errors import InputError
 from schemas.session import SessionManifest
 from umigen.io.csv_tables import POSE_COLUMNS, read_pose_csv
+from umigen.io.realsense_streams import TO_RGB, Streams, aligned, f32, pinhole_intrinsics
 
 STALL_TIMEOUT_S = 30.0  # playback that delivers no frame for this long is treated as a broken file
 PNG_COMPRESS_LEVEL = 1  # ~5x faster than zlib's default (6) on depth images, ~6 % larger files
 HOST_CLOCK_DOMAINS = ("global_time", "system_time")  # timestamps in milliseconds since the Unix epoch
 MAX_LISTED_GAPS = 5
-
-# Colour formats that can be turned into RGB, and how.
-_TO_RGB: dict[str, Callable[[np.ndarray], np.ndarray]] = {
-    "rgb8": lambda a: a,
-    "bgr8": lambda a: a[..., ::-1],
-    "rgba8": lambda a: a[..., :3],
-    "bgra8": lambda a: a[..., 2::-1],
-}
 
 
 def bag_to_session(
@@ -144,15 +136,6 @@ def bag_to_session(
             shutil.rmtree(created or staging, ignore_errors=True)
             raise
     return out
-
-
-@dataclasses.dataclass(frozen=True)
-class _Streams:
-    """The recorded streams used: (sensor, profile) pairs; colour and pose may be absent."""
-
-    depth: tuple[rs.sensor, rs.video_stream_profile]
-    color: tuple[rs.sensor, rs.video_stream_profile] | None
-    pose: tuple[rs.sensor, rs.stream_profile] | None
 
 
 @dataclasses.dataclass
@@ -302,12 +285,7 @@ class _PngWriter:
             future.result()
 
 
-def _f32(value: float) -> float:
-    """The shortest decimal that rounds to the same float32 as ``value`` (librealsense's precision)."""
-    return float(str(np.float32(value)))
-
-
-def _find_streams(bag: Path, device: rs.playback) -> _Streams:
+def _find_streams(bag: Path, device: rs.playback) -> Streams:
     found: dict[str, list[tuple[rs.sensor, rs.stream_profile]]] = {"depth": [], "color": [], "pose": []}
     for sensor in device.query_sensors():
         for profile in sensor.get_stream_profiles():
@@ -326,29 +304,14 @@ def _find_streams(bag: Path, device: rs.playback) -> _Streams:
     pose = found["pose"][0] if found["pose"] else None
     if pose is not None and pose[1].format() != rs.format.six_dof:
         raise InputError(bag, "pose stream", f"format {pose[1].format().name}, expected six_dof")
-    return _Streams(
+    return Streams(
         depth=(depth_sensor, depth_profile.as_video_stream_profile()),
         color=(color[0], color[1].as_video_stream_profile()) if color else None,
         pose=pose,
     )
 
 
-def _intrinsics(bag: Path, profile: rs.video_stream_profile) -> Intrinsics:
-    """The stream's pinhole intrinsics (pixels); a stream with lens distortion is refused, since the
-    session format has no place for it."""
-    k = profile.get_intrinsics()
-    if any(c != 0.0 for c in k.coeffs):
-        raise InputError(
-            bag,
-            f"{profile.stream_name()} intrinsics",
-            f"distortion {k.model.name} {list(k.coeffs)} not supported",
-        )
-    return Intrinsics(
-        width=k.width, height=k.height, fx=_f32(k.fx), fy=_f32(k.fy), cx=_f32(k.ppx), cy=_f32(k.ppy)
-    )
-
-
-def _manifest(bag: Path, streams: _Streams, session_id: str | None, task: str) -> SessionManifest:
+def _manifest(bag: Path, streams: Streams, session_id: str | None, task: str) -> SessionManifest:
     """The manifest, less ``created_at`` (set once the first depth frame is known) and ``notes``."""
     sensor = streams.depth[0]
     if not sensor.is_depth_sensor():
@@ -358,8 +321,8 @@ def _manifest(bag: Path, streams: _Streams, session_id: str | None, task: str) -
             session_id=session_id if session_id is not None else re.sub(r"[^A-Za-z0-9._-]", "_", bag.stem),
             created_at=datetime.fromtimestamp(bag.stat().st_mtime, UTC),
             task=task,
-            intrinsics=_intrinsics(bag, streams.depth[1]),
-            depth_scale=_f32(sensor.as_depth_sensor().get_depth_scale()),
+            intrinsics=pinhole_intrinsics(bag, streams.depth[1]),
+            depth_scale=f32(sensor.as_depth_sensor().get_depth_scale()),
         )
     except ValidationError as err:
         raise InputError.from_validation(bag, err) from None
@@ -396,7 +359,7 @@ def _write_session(
     bag: Path,
     root: Path,
     playback: _Playback,
-    streams: _Streams,
+    streams: Streams,
     poses_file: Path | None,
     allow_gaps: bool,
 ) -> _Written:
@@ -489,7 +452,7 @@ def _write_color(
     bag: Path,
     root: Path,
     playback: _Playback,
-    streams: _Streams,
+    streams: Streams,
     depth_s: np.ndarray,
     domain: str,
     allow_gaps: bool,
@@ -498,11 +461,10 @@ def _write_color(
     depth stream; returns notes saying what was done (and listing allowed frame gaps)."""
     sensor, profile = streams.color
     fmt = profile.format().name
-    if fmt not in _TO_RGB:
+    if fmt not in TO_RGB:
         return [f"colour not written: format {fmt} not supported"]
-    k_color, k_depth = profile.get_intrinsics(), streams.depth[1].get_intrinsics()
-    fields = ("width", "height", "fx", "fy", "ppx", "ppy")
-    if any(getattr(k_color, f) != getattr(k_depth, f) for f in fields) or any(k_color.coeffs):
+    if not aligned(streams.depth[1], profile):
+        k_color, k_depth = profile.get_intrinsics(), streams.depth[1].get_intrinsics()
         return [
             f"colour not written: its {k_color.width}x{k_color.height} stream is not aligned to the "
             f"{k_depth.width}x{k_depth.height} depth stream"
@@ -511,7 +473,7 @@ def _write_color(
     raw.mkdir()
     log = _StreamLog("colour")
     writer = _PngWriter()
-    to_rgb = _TO_RGB[fmt]
+    to_rgb = TO_RGB[fmt]
 
     def on_frame(frame: rs.frame) -> None:
         image = np.ascontiguousarray(to_rgb(np.asanyarray(frame.as_video_frame().get_data())), dtype=np.uint8)

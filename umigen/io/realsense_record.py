@@ -31,21 +31,16 @@ from pathlib import Path
 import numpy as np
 import pyrealsense2 as rs
 
-from schemas.camera import Intrinsics
 from schemas.errors import InputError
 from schemas.session import RecordingStatus, SessionManifest
 from umigen.io.csv_tables import read_pose_csv
 from umigen.io.realsense_devices import sdk_version
+from umigen.io.realsense_streams import TO_RGB, Streams, aligned, f32, pinhole_intrinsics
 from umigen.io.session_writer import SessionWriter, recording_status
 
+DEVICES = "<devices>"  # what errors about connected devices name
 LIVE_QUEUE_FRAMES = 256  # a live recording drops (and counts) frames beyond this backlog
 RATE_WINDOW_S = 1.0
-COLOR_FORMATS = {
-    "rgb8": lambda a: a,
-    "bgr8": lambda a: a[..., ::-1],
-    "rgba8": lambda a: a[..., :3],
-    "bgra8": lambda a: a[..., 2::-1],
-}
 
 
 @dataclasses.dataclass
@@ -97,18 +92,6 @@ class RecorderStats:
         return out
 
 
-@dataclasses.dataclass(frozen=True)
-class Streams:
-    """The (sensor, profile) pairs recorded; colour and pose may be absent."""
-
-    depth: tuple[rs.sensor, rs.video_stream_profile]
-    color: tuple[rs.sensor, rs.video_stream_profile] | None
-    pose: tuple[rs.sensor, rs.stream_profile] | None
-
-    def all(self) -> list[tuple[rs.sensor, rs.stream_profile]]:
-        return [s for s in (self.depth, self.color, self.pose) if s is not None]
-
-
 def _pick(profiles: list[tuple[rs.sensor, rs.stream_profile]], size: tuple[int, int] | None, fps: int | None):
     def fits(profile: rs.stream_profile) -> bool:
         video = profile.as_video_stream_profile() if profile.is_video_stream_profile() else None
@@ -132,7 +115,7 @@ def find_streams(
             kind, fmt = profile.stream_type().name, profile.format().name
             if (
                 (kind, fmt) == ("depth", "z16")
-                or (kind == "color" and fmt in COLOR_FORMATS)
+                or (kind == "color" and fmt in TO_RGB)
                 or (kind, fmt) == ("pose", "six_dof")
             ):
                 by_kind[kind].append((sensor, profile))
@@ -152,17 +135,6 @@ def find_streams(
         depth=(depth[0], depth_video),
         color=(color[0], color[1].as_video_stream_profile()) if color else None,
         pose=pose,
-    )
-
-
-def intrinsics_of(profile: rs.video_stream_profile) -> Intrinsics:
-    """Pinhole intrinsics of a stream; a distorted depth stream is refused (the session has no place)."""
-    k = profile.get_intrinsics()
-    if profile.stream_type() == rs.stream.depth and any(c != 0.0 for c in k.coeffs):
-        raise InputError("<devices>", "depth intrinsics", f"distortion {k.model.name} not supported")
-    f32 = lambda v: float(str(np.float32(v)))  # noqa: E731 — librealsense keeps float32
-    return Intrinsics(
-        width=k.width, height=k.height, fx=f32(k.fx), fy=f32(k.fy), cx=f32(k.ppx), cy=f32(k.ppy)
     )
 
 
@@ -240,15 +212,15 @@ class Recorder:
         if self.streams.color is None:
             return None
         depth_p, color_p = self.streams.depth[1], self.streams.color[1]
-        kd, kc = depth_p.get_intrinsics(), color_p.get_intrinsics()
-        fields = ("width", "height", "fx", "fy", "ppx", "ppy")
-        if all(getattr(kd, f) == getattr(kc, f) for f in fields) and not any(kc.coeffs):
+        if aligned(depth_p, color_p):
             return _ColorMatcher(lambda depth, color: color)
+        kc = color_p.get_intrinsics()
         e = depth_p.get_extrinsics_to(color_p)  # RuntimeError when librealsense has none
         T = np.eye(4)
         T[:3, :3] = np.asarray(e.rotation).reshape(3, 3).T  # librealsense: column-major
         T[:3, 3] = e.translation
-        K_d, K_c = intrinsics_of(depth_p).K(), np.array([[kc.fx, 0, kc.ppx], [0, kc.fy, kc.ppy], [0, 0, 1]])
+        K_d = pinhole_intrinsics(DEVICES, depth_p).K()
+        K_c = np.array([[kc.fx, 0, kc.ppx], [0, kc.fy, kc.ppy], [0, 0, 1]])
         scale = self.writer.manifest.depth_scale
         return _ColorMatcher(lambda depth, color: reproject_color(depth * scale, K_d, color, K_c, T))
 
@@ -272,7 +244,7 @@ class Recorder:
             elif kind == "color":
                 fmt = frame.get_profile().format().name
                 payload = np.ascontiguousarray(
-                    COLOR_FORMATS[fmt](np.asanyarray(frame.as_video_frame().get_data())), dtype=np.uint8
+                    TO_RGB[fmt](np.asanyarray(frame.as_video_frame().get_data())), dtype=np.uint8
                 )
                 stats.add(frame.get_frame_number())
             else:
@@ -372,13 +344,13 @@ def manifest_for(streams: Streams, session_id: str, task: str, status: Recording
     """The manifest of a recording of ``streams`` (created now)."""
     sensor = streams.depth[0]
     if not sensor.is_depth_sensor():
-        raise InputError("<devices>", "depth units", "the depth sensor has no depth units option")
+        raise InputError(DEVICES, "depth units", "the depth sensor has no depth units option")
     return SessionManifest(
         session_id=session_id,
         created_at=datetime.now(UTC),
         task=task,
-        intrinsics=intrinsics_of(streams.depth[1]),
-        depth_scale=float(str(np.float32(sensor.as_depth_sensor().get_depth_scale()))),
+        intrinsics=pinhole_intrinsics(DEVICES, streams.depth[1]),
+        depth_scale=f32(sensor.as_depth_sensor().get_depth_scale()),
         recording=status,
     )
 
@@ -440,7 +412,7 @@ def live_source(context: rs.context | None = None) -> DeviceSource:
     context = context or rs.context()
     devices = list(context.query_devices())
     if not devices:
-        raise InputError("<devices>", "RealSense", "no device found (umigen record --list says what is seen)")
+        raise InputError(DEVICES, "RealSense", "no device found (umigen record --list says what is seen)")
     for device in devices:
         for sensor in device.query_sensors():
             if sensor.supports(rs.option.global_time_enabled):
@@ -469,7 +441,7 @@ def record(
     if poses is not None:  # a given file wins over a pose stream (e.g. an offline-refined trajectory)
         streams = dataclasses.replace(streams, pose=None)
     if streams.pose is None and poses is None:
-        raise InputError("<devices>", "pose stream", "no tracking camera: give the poses' file (--poses)")
+        raise InputError(DEVICES, "pose stream", "no tracking camera: give the poses' file (--poses)")
     recorder_name = f"umigen record (librealsense {'.'.join(map(str, sdk_version()))})"
     manifest = manifest_for(streams, session_id, task, recording_status(recorder_name, source.names()))
     writer = SessionWriter(

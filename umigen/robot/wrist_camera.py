@@ -16,7 +16,8 @@ from schemas.calibration import Calibration
 from umigen.calibration.apply import IngestOptions, pose_state
 from umigen.calibration.cloud import frame_cloud
 from umigen.geometry import compose, invert
-from umigen.io.realsense_record import COLOR_FORMATS, DeviceSource, find_streams, intrinsics_of
+from umigen.io.realsense_record import DEVICES, DeviceSource, find_streams
+from umigen.io.realsense_streams import TO_RGB, aligned, pinhole_intrinsics
 
 FRAME_TIMEOUT_S = 2.0
 
@@ -41,8 +42,8 @@ class WristCamera:
         self.streams = find_streams(source.sensors())
         self.source = source
         color = self.streams.color
-        self.aligned = color is not None and intrinsics_of(color[1]) == intrinsics_of(self.streams.depth[1])
-        self.intrinsics = intrinsics_of(self.streams.depth[1])
+        self.aligned = color is not None and aligned(self.streams.depth[1], color[1])
+        self.intrinsics = pinhole_intrinsics(DEVICES, self.streams.depth[1])
         self.depth_scale = float(self.streams.depth[0].as_depth_sensor().get_depth_scale())
         self.T_ee_cam = compose(
             invert(calibration.T_tracker_ee.as_array()), calibration.T_tracker_cam.as_array()
@@ -59,7 +60,7 @@ class WristCamera:
             image = np.array(frame.as_depth_frame().get_data(), dtype=np.uint16, copy=True)
         else:
             fmt = frame.get_profile().format().name
-            image = np.ascontiguousarray(COLOR_FORMATS[fmt](np.asanyarray(frame.as_video_frame().get_data())))
+            image = np.ascontiguousarray(TO_RGB[fmt](np.asanyarray(frame.as_video_frame().get_data())))
         with self._lock:
             self._latest[kind] = image
         if kind == "depth":
