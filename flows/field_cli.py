@@ -202,7 +202,7 @@ def deploy(
         tuple[float, float, float, float, float, float] | None,
         typer.Option(help="TCP box in the base frame: x0 y0 z0 x1 y1 z1 (m) (UR: required)"),
     ] = None,
-    max_speed: Annotated[float, typer.Option(help="m/s")] = 0.25,
+    max_speed: Annotated[float, typer.Option(help="m/s (the TCP's)")] = 0.25,
     max_rotation: Annotated[float, typer.Option(help="degrees/s")] = 90.0,
     rate: Annotated[float | None, typer.Option(help="control rate, Hz (default: UR 10, sim 20)")] = None,
     steps: Annotated[int | None, typer.Option(help="control steps (default: UR 300, sim the task's)")] = None,
@@ -225,23 +225,12 @@ def deploy(
     """Run a policy on an arm: wrist camera → the training point pipeline → policy → target pose, held
     to the workspace and speed limits; any error stops the arm. --robot sim runs it in simulation."""
     with user_errors():
-        from schemas.robot import RobotLimits
         from tasks.deploy import DeployRequest, run_deploy
 
-        limits = None
-        if workspace is not None or rate is not None:
-            default_rate = 20.0 if robot == "sim" else 10.0
-            box = (tuple(workspace[:3]), tuple(workspace[3:])) if workspace else None
-            if box is None:
-                from schemas.errors import InputError
-
-                raise InputError("<command line>", "--workspace", "required with --rate")
-            limits = RobotLimits(
-                workspace_m=box, max_speed_m_s=max_speed, max_rotation_deg_s=max_rotation,
-                control_hz=rate or default_rate,
-            )  # fmt: skip
         request = DeployRequest(
-            checkpoint=checkpoint, robot=robot, limits=limits, steps=steps, dry_run=dry_run, seed=seed,
+            checkpoint=checkpoint, robot=robot, steps=steps, dry_run=dry_run, seed=seed,
+            workspace_m=(tuple(workspace[:3]), tuple(workspace[3:])) if workspace else None,
+            max_speed_m_s=max_speed, max_rotation_deg_s=max_rotation, rate_hz=rate,
             host=host, calibration=calibration, gripper_pin=gripper_pin,
             gripper_closed_below_m=gripper_closed_below, base_pose=base_pose, camera_bag=camera_bag,
             sim_task=task, sim_arm=arm,

@@ -13,6 +13,8 @@ from tasks.optional import require
 
 UR_ROBOTS = ("ur3", "ur3e", "ur5", "ur5e", "ur10", "ur10e", "ur16e", "ur20")
 ROBOTS = (*UR_ROBOTS, "sim")
+UR_RATE_HZ = 10.0
+UR_STEPS = 300
 
 
 @dataclasses.dataclass(frozen=True)
@@ -21,7 +23,10 @@ class DeployRequest:
 
     checkpoint: Path
     robot: str
-    limits: RobotLimits | None
+    workspace_m: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    max_speed_m_s: float = 0.25
+    max_rotation_deg_s: float = 90.0
+    rate_hz: float | None = None
     steps: int | None = None
     dry_run: bool = False
     seed: int = 0
@@ -63,29 +68,47 @@ def _camera_source(bag: Path | None) -> Iterator:
             yield source
 
 
+def limits_of(request: DeployRequest, default_box, default_rate_hz: float) -> RobotLimits:
+    """The limits asked for, the workspace and rate defaulting to ``default_box`` / ``default_rate_hz``."""
+    return RobotLimits(
+        workspace_m=request.workspace_m or default_box,
+        max_speed_m_s=request.max_speed_m_s,
+        max_rotation_deg_s=request.max_rotation_deg_s,
+        control_hz=request.rate_hz or default_rate_hz,
+    )
+
+
 def run_deploy(request: DeployRequest, report: Callable) -> object:
     """Load the checkpoint, build the backend, run; returns ``umigen.robot.deploy.DeployResult``."""
     check_request(request)
-    load_policy = require("umigen.policy.checkpoint", "load_policy", "policy")
-    observed_points = require("umigen.policy.rollout", "observed_points", "policy")
+    policy = require("umigen.policy.checkpoint", "load_policy", "policy")(request.checkpoint)
+    run = _in_simulation if request.robot == "sim" else _on_the_arm
+    return run(request, policy, report)
+
+
+def _in_simulation(request: DeployRequest, policy, report: Callable) -> object:
+    spec = require("umigen.sim.spec", "task_spec", "sim")(request.sim_task)
+    limits = limits_of(request, spec.workspace, require("umigen.sim.spec", "CONTROL_FREQ_HZ", "sim"))
+    points = require("umigen.policy.rollout", "observed_points", "policy")(policy.config)
+    backend = require("umigen.robot.sim_backend", "SimBackend", "sim")(
+        request.sim_task, request.sim_arm, points=points
+    )
     deploy = require("umigen.robot.deploy", "deploy", "policy")
-    policy = load_policy(request.checkpoint)
-    if request.robot == "sim":
-        spec = require("umigen.sim.spec", "task_spec", "sim")(request.sim_task)
-        rate = require("umigen.sim.spec", "CONTROL_FREQ_HZ", "sim")
-        limits = request.limits or RobotLimits(workspace_m=spec.workspace, max_speed_m_s=1.0, control_hz=rate)
-        backend = require("umigen.robot.sim_backend", "SimBackend", "sim")(
-            request.sim_task, request.sim_arm, points=observed_points(policy.config)
-        )
-        return deploy(policy, backend, limits, horizon=request.steps or spec.horizon, seed=request.seed,
-                      dry_run=request.dry_run, report=report)  # fmt: skip
+    return deploy(policy, backend, limits, horizon=request.steps or spec.horizon, seed=request.seed,
+                  dry_run=request.dry_run, report=report)  # fmt: skip
+
+
+def _on_the_arm(request: DeployRequest, policy, report: Callable) -> object:
     from umigen.calibration.apply import IngestOptions
     from umigen.io.session_folder import read_calibration
     from umigen.io.yaml_model import read_yaml_model
+    from umigen.policy.rollout import observed_points
+    from umigen.robot.deploy import deploy
     from umigen.robot.ur_rtde_backend import GripperOutput, URBackend
     from umigen.robot.wrist_camera import WristCamera
 
     calibration = read_calibration(request.calibration)
+    limits = limits_of(request, None, UR_RATE_HZ)
     T_base_robot = (
         read_yaml_model(request.base_pose, RobotBase, "robot base").T_base_robot.as_array()
         if request.base_pose
@@ -98,6 +121,6 @@ def run_deploy(request: DeployRequest, report: Callable) -> object:
     )
     with _camera_source(request.camera_bag) as source:
         camera = WristCamera(source, calibration, IngestOptions(points=observed_points(policy.config)))
-        backend = URBackend(request.host, camera, request.limits, T_base_robot=T_base_robot, gripper=gripper)
-        return deploy(policy, backend, request.limits, horizon=request.steps or 300, seed=request.seed,
+        backend = URBackend(request.host, camera, limits, T_base_robot=T_base_robot, gripper=gripper)
+        return deploy(policy, backend, limits, horizon=request.steps or UR_STEPS, seed=request.seed,
                       dry_run=request.dry_run, report=report)  # fmt: skip

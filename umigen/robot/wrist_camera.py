@@ -53,6 +53,7 @@ class WristCamera:
         self._latest: dict[str, np.ndarray] = {}
         self._fresh = threading.Event()
         self._lock = threading.Lock()
+        self._started: list = []
 
     def _on_frame(self, frame: rs.frame) -> None:
         kind = frame.get_profile().stream_type().name
@@ -72,10 +73,11 @@ class WristCamera:
             for sensor, profile in pairs:
                 sensor.open(profile)
                 sensor.start(self._on_frame)
-        self._pairs = pairs
+                self._started.append(sensor)
 
     def stop(self) -> None:
-        for sensor, _ in getattr(self, "_pairs", []):
+        while self._started:
+            sensor = self._started.pop()
             sensor.stop()
             sensor.close()
 
