@@ -89,8 +89,15 @@ def assert_same_frames(a, b, n: int | None = None) -> None:
 
 
 def test_a_recording_of_the_played_back_bag_ingests_to_the_bags_episode(tmp_path, extras, from_bag):
+    shown: list[list[str]] = []
     with playback_source(BAG) as source:
-        session = record(tmp_path / "rec", source, FileGripper(extras[0]), session_id="session", task="pick")
+        session = record(
+            tmp_path / "rec", source, FileGripper(extras[0]), session_id="session", task="pick",
+            tick=lambda stats: shown.append(stats.lines()),
+        )  # fmt: skip
+    counters = "\n".join(shown[-1])  # the live display's last lines
+    assert "depth:     20 frames" in counters and "pose:    135 frames" in counters
+    assert "0 dropped  confidence 3 (lowest 3)" in counters and "written: 20 frames" in counters
     rec, recorded = episode(session, extras[1])
     assert rec.manifest.recording.complete and rec.manifest.recording.stopped_by == "end of playback"
     assert rec.cut_short is None and recorded.length == from_bag.length == 20
