@@ -138,6 +138,7 @@ def test_the_wrist_cloud_is_the_ingest_pipelines(policy):
     with playback_source(BAG) as source:
         camera = WristCamera(source, CALIBRATION, IngestOptions(points=256))
         camera.start()
+        assert source.finished.wait(30)  # the last frame stays the newest: the test reads the same one
         obs = camera.observation(pose_to_matrix(START), 0.085)
         with camera._lock:
             depth = camera._latest["depth"]
