@@ -51,7 +51,7 @@ def check_request(request: DeployRequest) -> None:
     for flag, value in (
         ("--host", request.host),
         ("--calibration", request.calibration),
-        ("--workspace", request.limits),
+        ("--workspace", request.workspace_m),
     ):
         if value is None:
             raise InputError("<command line>", flag, f"required with --robot {request.robot}")
