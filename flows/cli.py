@@ -25,7 +25,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 data_app = typer.Typer(
-    help="Inspect and edit datasets: versions, tags, show, diff, export, restore.", no_args_is_help=True
+    help="Inspect and edit datasets: versions, tags, show, diff, export, restore, check.",
+    no_args_is_help=True,
 )
 sim_app = typer.Typer(help="Simulation: scripted-expert episodes.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
@@ -405,8 +406,9 @@ def data_versions(uri: Annotated[str, typer.Argument(help="dataset URI")]) -> No
         for v in list_versions(uri):
             tags = ",".join(v.tags) or "-"
             lineage = " ".join(f"{k}={val}" for k, val in sorted(v.lineage.items()) if k != "episodes")
+            state = "" if v.complete else "\tincomplete (frames without their episodes: never read)"
             typer.echo(
-                f"{v.version}\t{v.timestamp:%Y-%m-%d %H:%M:%S}\t{v.frame_rows} rows\t{tags}\t{lineage}"
+                f"{v.version}\t{v.timestamp:%Y-%m-%d %H:%M:%S}\t{v.frame_rows} rows\t{tags}\t{lineage}{state}"
             )
 
 
@@ -424,10 +426,17 @@ def data_tags(uri: Annotated[str, typer.Argument(help="dataset URI")]) -> None:
 def data_show(ref: Annotated[str, typer.Argument(help="URI, URI@<version> or URI@<tag>")]) -> None:
     """Show the episodes of a dataset version (id, length, generated, source, placement, perturbation)."""
     with user_errors(ValueError):
-        from storage.read import DatasetRef, open_episodes, open_frames
+        from storage.read import DatasetRef, open_version
 
         parsed = DatasetRef.parse(ref)
-        eps = open_episodes(parsed).to_table(
+        version = open_version(parsed)
+        if version.newer is not None:
+            typer.echo(
+                f"warning: {parsed.uri}: version {version.newer} holds frames without their episodes "
+                f"(a writer was killed or is still writing): showing version {version.number}",
+                err=True,
+            )
+        eps = version.episodes.to_table(
             columns=[
                 "episode_id",
                 "length",
@@ -437,7 +446,7 @@ def data_show(ref: Annotated[str, typer.Argument(help="URI, URI@<version> or URI
                 "perturbation_id",
             ]
         )
-        frames = open_frames(parsed)
+        frames = version.frames
         typer.echo(f"{parsed.uri}@{frames.version}: {eps.num_rows} episodes, {frames.count_rows()} frames")
         for row in eps.to_pylist():
             lineage = (
@@ -492,6 +501,28 @@ def data_restore(
 
         new = restore_version(uri, int(version) if version.isdigit() else version)
     typer.echo(f"{uri}@{new}")
+
+
+@data_app.command("check")
+def data_check(
+    uri: Annotated[str, typer.Argument(help="dataset URI")],
+    repair: Annotated[bool, typer.Option(help="fix what is found (holding the writer lease)")] = False,
+) -> None:
+    """Find duplicate (episode_id, frame) keys, episodes whose frames do not match their length and
+    frames committed without their episodes; with --repair, fix them. Exits 1 while any is left."""
+    with user_errors(ValueError):
+        from storage.check import check_dataset, repair_dataset
+
+        if repair:
+            done = repair_dataset(uri)
+            lines, left = done.lines(), bool(done.left)
+        else:
+            found = check_dataset(uri)
+            lines, left = found.lines() or [f"ok: version {found.latest}"], not found.ok
+    for line in lines:
+        typer.echo(line)
+    if left:
+        raise typer.Exit(1)
 
 
 def main() -> None:

@@ -14,10 +14,10 @@ from typing import Any, NoReturn
 
 import typer
 
-from schemas.errors import InputError
+from schemas.errors import ConflictError, InputError
 from tasks.optional import UnavailableError
 
-EXIT_INPUT, EXIT_UNAVAILABLE = 2, 3
+EXIT_INPUT, EXIT_UNAVAILABLE, EXIT_CONFLICT = 2, 3, 4
 FLAGS = {"n": "--episodes"}
 """Parameter fields whose flag is not ``--<field with dashes>``."""
 _RUST_LOCATION = re.compile(r",? /\S+\.rs:\d+:\d+")
@@ -39,8 +39,9 @@ def input_error_line(err: BaseException) -> str:
 @contextlib.contextmanager
 def user_errors(*also: type[Exception]) -> Iterator[None]:
     """Bad input (InputError, FileNotFoundError, and ``also``) → one line on stderr, exit 2; a missing
-    optional part → one line, exit 3. Flag values that a command's parameter model refuses (pydantic's
-    ValidationError) are bad input too, named by their flag."""
+    optional part → one line, exit 3; another writer holding the dataset → one line, exit 4. Flag
+    values that a command's parameter model refuses (pydantic's ValidationError) are bad input too,
+    named by their flag."""
     from pydantic import ValidationError
 
     try:
@@ -51,6 +52,8 @@ def user_errors(*also: type[Exception]) -> Iterator[None]:
         fail(str(flag_error(err)), EXIT_INPUT)
     except UnavailableError as err:
         fail(str(err), EXIT_UNAVAILABLE)
+    except ConflictError as err:
+        fail(str(err), EXIT_CONFLICT)
 
 
 def flag_error(err: Any) -> InputError:

@@ -32,3 +32,8 @@ class InputError(ValueError):
             loc, msg = named.groups()
         field = ".".join(p for p in (prefix, loc) if p) or "<root>"
         return cls(file, field, msg)
+
+
+class ConflictError(RuntimeError):
+    """Another writer holds, or took, what this one meant to write: reported as one line, nothing
+    written by this one (e.g. a dataset another run is committing to for longer than a writer waits)."""

@@ -1,4 +1,11 @@
-"""Read a dataset version: ``URI``, ``URI@<version number>`` or ``URI@<tag>`` (DESIGN.md §6)."""
+"""Read a dataset version: ``URI`` (or ``URI@latest``), ``URI@<version number>`` or ``URI@<tag>``.
+
+A version is complete when both tables were committed: ``frames.lance`` first, then ``episodes.lance``,
+whose commit names the frames version it belongs to (``FRAMES_VERSION_KEY``). Readers only ever see
+complete versions: ``URI`` is the frames version the latest episodes commit names, even when a newer
+frames commit exists (a writer killed between its two commits, or one still writing: ``Version.newer``
+says which), and ``URI@N`` of a frames version without its episodes commit is refused.
+"""
 
 from __future__ import annotations
 
@@ -9,31 +16,54 @@ import lance
 import numpy as np
 
 from schemas.episode import Episode
+from schemas.errors import InputError
 from storage.arrow_codec import episode_from_tables
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
 
 FRAMES_VERSION_KEY = "umigen.frames_version"
+LATEST = "latest"
+MAX_VERSION = 2**63 - 1
+"""Lance numbers versions with unsigned 64-bit integers; ours stay within a signed one."""
 
 
 @dataclasses.dataclass(frozen=True)
 class DatasetRef:
-    """A dataset URI and, optionally, a version (number) or tag (name) of its frames table."""
+    """A dataset URI and, optionally, a version (number) or tag (name) of it; None: the latest."""
 
     uri: str
     version: int | str | None = None
 
     @classmethod
     def parse(cls, text: str) -> DatasetRef:
-        """``"runs/ds@3"`` → version 3; ``"runs/ds@gen-flower"`` → tag; ``"runs/ds"`` → latest."""
+        """``"runs/ds@3"`` → version 3; ``"runs/ds@gen-flower"`` → tag; ``"runs/ds"`` or
+        ``"runs/ds@latest"`` → the latest complete version."""
         base, sep, ver = text.rpartition("@")
         if not sep or "/" in ver:
             return cls(text)
         if not base or not ver:
-            raise ValueError(f"{text}: version: expected URI@<number|tag>")
+            raise InputError(text, "version", "expected URI@<number|tag|latest>")
+        if ver == LATEST:
+            return cls(base)
+        if ver.isdigit() and int(ver) > MAX_VERSION:
+            raise InputError(text, "version", f"{ver} is past the largest version number ({MAX_VERSION})")
         return cls(base, int(ver) if ver.isdigit() else ver)
 
     def __str__(self) -> str:
         return self.uri if self.version is None else f"{self.uri}@{self.version}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Version:
+    """The two tables of one complete version; ``newer``: a newer frames version that has no
+    episodes commit (None if the latest frames version is complete), when the latest was asked for."""
+
+    frames: lance.LanceDataset
+    episodes: lance.LanceDataset
+    newer: int | None = None
+
+    @property
+    def number(self) -> int:
+        return self.frames.version
 
 
 def sql_strings(values: Iterable[str]) -> str:
@@ -50,26 +80,54 @@ def _dataset(uri: str, version: int | str | None) -> lance.LanceDataset:
         ) from err
 
 
-def open_frames(ref: DatasetRef | str) -> lance.LanceDataset:
-    """The ``frames.lance`` dataset at the referenced version."""
+def paired_frames_version(episodes: lance.LanceDataset, version: int | None = None) -> int | None:
+    """The frames version that episodes version ``version`` (default: the opened one) belongs to;
+    None for a commit that names none."""
+    txn = episodes.read_transaction(episodes.version if version is None else version)
+    value = (txn.transaction_properties or {}).get(FRAMES_VERSION_KEY) if txn else None
+    return int(value) if value is not None else None
+
+
+def _episodes_of(uri: str, episodes: lance.LanceDataset, frames_version: int) -> lance.LanceDataset:
+    """The episodes version committed for ``frames_version``, or InputError when there is none."""
+    for info in sorted(episodes.versions(), key=lambda i: i["version"], reverse=True):
+        paired = paired_frames_version(episodes, info["version"])
+        if paired == frames_version:
+            return _dataset(table_uri(uri, EPISODES), info["version"])
+        if paired is not None and paired < frames_version:
+            break
+    raise InputError(
+        f"{uri}@{frames_version}",
+        "version",
+        "incomplete: its frames were committed but not its episodes (a writer was killed or is still "
+        "writing); `umigen data versions` lists the complete ones",
+    )
+
+
+def open_version(ref: DatasetRef | str) -> Version:
+    """The complete version ``ref`` names (see the module)."""
     ref = DatasetRef.parse(ref) if isinstance(ref, str) else ref
-    return _dataset(table_uri(ref.uri, FRAMES), ref.version)
+    frames_uri, episodes_uri = table_uri(ref.uri, FRAMES), table_uri(ref.uri, EPISODES)
+    if isinstance(ref.version, str):  # a tag names both tables' versions, set once both were committed
+        return Version(_dataset(frames_uri, ref.version), _dataset(episodes_uri, ref.version))
+    episodes = _dataset(episodes_uri, None)
+    if ref.version is not None:
+        frames = _dataset(frames_uri, ref.version)
+        return Version(frames, _episodes_of(ref.uri, episodes, ref.version))
+    paired = paired_frames_version(episodes)
+    frames = _dataset(frames_uri, paired)
+    latest = frames.latest_version
+    return Version(frames, episodes, latest if paired is not None and latest > paired else None)
+
+
+def open_frames(ref: DatasetRef | str) -> lance.LanceDataset:
+    """The ``frames.lance`` table of the complete version ``ref`` names."""
+    return open_version(ref).frames
 
 
 def open_episodes(ref: DatasetRef | str) -> lance.LanceDataset:
-    """The ``episodes.lance`` version that belongs to the referenced frames version."""
-    ref = DatasetRef.parse(ref) if isinstance(ref, str) else ref
-    uri = table_uri(ref.uri, EPISODES)
-    if ref.version is None or isinstance(ref.version, str):
-        return _dataset(uri, ref.version)
-    _dataset(table_uri(ref.uri, FRAMES), ref.version)  # the frames version must exist
-    latest = _dataset(uri, None)
-    for v in sorted((info["version"] for info in latest.versions()), reverse=True):
-        txn = latest.read_transaction(v)
-        frames_version = (txn.transaction_properties or {}).get(FRAMES_VERSION_KEY) if txn else None
-        if frames_version is not None and int(frames_version) <= ref.version:
-            return _dataset(uri, v)
-    raise FileNotFoundError(f"{uri}: no episodes version belongs to frames version {ref.version}")
+    """The ``episodes.lance`` table of the complete version ``ref`` names."""
+    return open_version(ref).episodes
 
 
 def list_episode_ids(ref: DatasetRef | str) -> list[str]:
@@ -79,7 +137,8 @@ def list_episode_ids(ref: DatasetRef | str) -> list[str]:
 def read_episodes(ref: DatasetRef | str, episode_ids: Sequence[str] | None = None) -> list[Episode]:
     """Episodes of the referenced version (all, or those named, in the order given / sorted by id)."""
     ref = DatasetRef.parse(ref) if isinstance(ref, str) else ref
-    eps = open_episodes(ref).to_table(columns=["episode_id", "meta_json"])
+    version = open_version(ref)
+    eps = version.episodes.to_table(columns=["episode_id", "meta_json"])
     meta = dict(zip(eps["episode_id"].to_pylist(), eps["meta_json"].to_pylist(), strict=True))
     wanted = sorted(meta) if episode_ids is None else list(episode_ids)
     missing = [i for i in wanted if i not in meta]
@@ -87,8 +146,7 @@ def read_episodes(ref: DatasetRef | str, episode_ids: Sequence[str] | None = Non
         raise KeyError(f"{ref}: episode_id: no episode {missing[0]!r}")
     if not wanted:
         return []
-    frames = open_frames(ref)
-    table = frames.to_table(filter=f"episode_id IN ({sql_strings(wanted)})").sort_by("episode_id")
+    table = version.frames.to_table(filter=f"episode_id IN ({sql_strings(wanted)})").sort_by("episode_id")
     ids = table["episode_id"].to_numpy(zero_copy_only=False)
     bounds = np.flatnonzero(ids[1:] != ids[:-1]) + 1
     starts = np.concatenate([[0], bounds])

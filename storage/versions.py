@@ -9,8 +9,17 @@ from datetime import datetime
 import lance
 
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
-from storage.read import FRAMES_VERSION_KEY, DatasetRef, _dataset, open_episodes
-from storage.write import EPISODES_PROP, LINEAGE_PREFIX
+from storage.lock import WriterLease
+from storage.read import (
+    FRAMES_VERSION_KEY,
+    DatasetRef,
+    Version,
+    _dataset,
+    open_episodes,
+    open_version,
+    paired_frames_version,
+)
+from storage.write import EPISODES_PROP, LINEAGE_PREFIX, UNPAIRED_PROP, _properties
 
 
 @dataclasses.dataclass(frozen=True)
@@ -22,10 +31,24 @@ class VersionInfo:
     frame_rows: int
     tags: tuple[str, ...]
     lineage: dict[str, str]
+    complete: bool = True
+    """False for frames committed without their episodes (never read: ``storage.read``)."""
+
+
+def complete_versions(uri: str) -> set[int] | None:
+    """The frames versions that an episodes commit names (None: a dataset written before commits
+    named them, whose every version counts as complete)."""
+    try:
+        episodes = _dataset(table_uri(uri, EPISODES), None)
+    except FileNotFoundError:
+        return set()
+    paired = {paired_frames_version(episodes, info["version"]) for info in episodes.versions()}
+    return {v for v in paired if v is not None} if paired != {None} else None
 
 
 def list_versions(uri: str) -> list[VersionInfo]:
     ds = _dataset(table_uri(uri, FRAMES), None)
+    complete = complete_versions(uri)
     by_version: dict[int, list[str]] = {}
     for name, info in ds.tags.list().items():
         by_version.setdefault(info["version"], []).append(name)
@@ -44,6 +67,7 @@ def list_versions(uri: str) -> list[VersionInfo]:
                 frame_rows=int(info["metadata"].get("total_rows", 0)),
                 tags=tuple(sorted(by_version.get(v, []))),
                 lineage=lineage,
+                complete=complete is None or v in complete,
             )
         )
     return out
@@ -105,15 +129,24 @@ def _restore(uri: str, version: int, props: dict[str, str]) -> lance.LanceDatase
 def restore_version(uri: str, version: int | str) -> int:
     """Make ``version`` the latest again (a new commit on both tables, its lineage naming the restored
     version); returns the new frames version."""
-    episodes = open_episodes(DatasetRef(uri, version))
-    frames = _dataset(table_uri(uri, FRAMES), version)
-    lineage = {f"{LINEAGE_PREFIX}flow": "restore", f"{LINEAGE_PREFIX}restored_version": str(frames.version)}
+    with WriterLease(uri) as lease:
+        return restore_pair(
+            uri, open_version(DatasetRef(uri, version)), {LINEAGE_PREFIX + "flow": "restore"}, lease
+        )
+
+
+def restore_pair(uri: str, old: Version, lineage: dict[str, str], lease: WriterLease) -> int:
+    """Commit ``old``'s two tables again as the latest version (frames, then episodes naming it), with
+    ``lineage``; the episodes ``old`` held as suspect stay suspect. The caller holds ``lease``."""
+    number = old.frames.version
+    props = lineage | {f"{LINEAGE_PREFIX}restored_version": str(number)}
     # the episodes whose frames change: if the episodes restore never happens, they are rewritten
-    touched = _episode_ids(episodes) | _episode_ids(open_episodes(DatasetRef(uri)))
-    restored = _restore(
-        table_uri(uri, FRAMES), frames.version, lineage | {EPISODES_PROP: json.dumps(sorted(touched))}
-    )
-    _restore(
-        table_uri(uri, EPISODES), episodes.version, lineage | {FRAMES_VERSION_KEY: str(restored.version)}
-    )
+    touched = _episode_ids(old.episodes) | _episode_ids(open_episodes(DatasetRef(uri)))
+    lease.check()
+    restored = _restore(table_uri(uri, FRAMES), number, props | {EPISODES_PROP: json.dumps(sorted(touched))})
+    episodes_props = props | {FRAMES_VERSION_KEY: str(restored.version)}
+    if suspects := _properties(old.episodes, old.episodes.version).get(UNPAIRED_PROP):
+        episodes_props[UNPAIRED_PROP] = suspects
+    lease.check()
+    _restore(table_uri(uri, EPISODES), old.episodes.version, episodes_props)
     return restored.version

@@ -26,7 +26,8 @@ from schemas.episode import Episode
 from schemas.errors import InputError
 from storage.arrow_codec import EPISODES_SCHEMA, EXTRA_SHAPE, episode_row, frames_table
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
-from storage.read import FRAMES_VERSION_KEY, sql_strings
+from storage.lock import WriterLease
+from storage.read import FRAMES_VERSION_KEY, LATEST, sql_strings
 
 EPISODE_KEY = "episode_id"
 FRAME_KEYS = [EPISODE_KEY, "frame"]
@@ -171,10 +172,15 @@ def _named(frames: lance.LanceDataset | None, tag: str, moves: bool) -> int | No
     return int(existing["version"])
 
 
-def refuse_numeric_tag(uri: str, tag: str | None, field: str = "tag") -> None:
-    """A tag may not be a number: ``URI@7`` reads version 7."""
+def refuse_reserved_tag(uri: str, tag: str | None, field: str = "tag") -> None:
+    """A tag may not be a number (``URI@7`` reads version 7) nor ``latest`` (``URI@latest`` reads the
+    latest complete version)."""
     if tag and tag.isdigit():
         raise InputError(uri, field, f"{tag!r} is a number: URI@{tag} reads version {tag}, choose a name")
+    if tag == LATEST:
+        raise InputError(
+            uri, field, f"{tag!r} is reserved: URI@{tag} reads the latest version, choose a name"
+        )
 
 
 def _first_free(frames: lance.LanceDataset | None, tag: str, moves: bool) -> str:
@@ -235,6 +241,41 @@ def _layout(field: pa.Field) -> str:
     return f"{field.type}" + (f" of shape {shape.decode()}" if shape else "")
 
 
+@dataclasses.dataclass(frozen=True)
+class _Plan:
+    """What one materialisation writes, decided from the tables as they are now."""
+
+    frames: lance.LanceDataset | None
+    episodes: lance.LanceDataset | None
+    untrusted: set[str]
+    todo: list[Episode]
+    tag: str | None
+
+    def tagged(self) -> bool:
+        """Whether the tag (if any) already names both tables' latest versions."""
+        return all(
+            ds is not None and ds.tags.list().get(self.tag, {}).get("version") == ds.latest_version
+            for ds in (self.frames, self.episodes)
+        )
+
+
+def _plan(
+    uri: str, episodes: Sequence[Episode], hashes: dict[str, str], tag: str | None, default_tag: str | None
+) -> _Plan:
+    """Which episodes to write (their hash is not stored, or not trusted) and the tag to set."""
+    stored, stored_episodes = _open(table_uri(uri, FRAMES)), _open(table_uri(uri, EPISODES))
+    untrusted = _untrusted(stored, stored_episodes)
+    known = {eid: h for eid, h in _hashes(stored_episodes).items() if eid not in untrusted}
+    todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
+    if not tag and default_tag:
+        tag = _first_free(stored, default_tag, moves=bool(todo))
+    if tag and (named := _named(stored, tag, moves=bool(todo))) is not None:
+        raise InputError(uri, "tag", f"{tag!r} already names version {named}; choose another tag")
+    if stored is None and "@" in uri.rstrip("/").rsplit("/", 1)[-1]:
+        raise InputError(uri, "<uri>", "'@' in a new dataset's name: URI@NAME reads version or tag NAME")
+    return _Plan(stored, stored_episodes, untrusted, todo, tag)
+
+
 def materialise(
     uri: str,
     episodes: Sequence[Episode],
@@ -246,6 +287,9 @@ def materialise(
     hashes: Mapping[str, str] | None = None,
 ) -> MaterialiseResult:
     """Write ``episodes`` to the dataset at ``uri`` in one commit per table, tag it, record lineage.
+
+    Everything that decides what to write is read again once the dataset's writer lease is held
+    (``storage.lock``), so a concurrent run of the same episodes writes nothing twice.
 
     Args:
         uri: dataset folder or object-store prefix.
@@ -262,47 +306,73 @@ def materialise(
     if len(set(ids)) != len(ids):
         dup = next(i for i in ids if ids.count(i) > 1)
         raise ValueError(f"episode id {dup!r} appears twice in one materialisation")
-    frames_uri, episodes_uri = table_uri(uri, FRAMES), table_uri(uri, EPISODES)
-    stored, stored_episodes = _open(frames_uri), _open(episodes_uri)  # the versions this call starts from
-    untrusted = _untrusted(stored, stored_episodes)
-    known = {eid: h for eid, h in _hashes(stored_episodes).items() if eid not in untrusted}
+    refuse_reserved_tag(uri, tag)
     given = hashes or {}
     hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}
-    todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
-    refuse_numeric_tag(uri, tag)
-    if not tag and default_tag:
-        tag = _first_free(stored, default_tag, moves=bool(todo))
-    if tag and (named := _named(stored, tag, moves=bool(todo))) is not None:
-        raise InputError(uri, "tag", f"{tag!r} already names version {named}; choose another tag")
+    plan = _plan(uri, episodes, hashes, tag, default_tag)
+    if not plan.todo and plan.frames is not None and (plan.tag is None or plan.tagged()):
+        return _result(plan.frames, plan.episodes, 0, len(episodes), 0, plan.tag)  # a re-run
     props = {f"{LINEAGE_PREFIX}{k}": str(v) for k, v in (lineage or {}).items()}
     props[f"{LINEAGE_PREFIX}flow_run_id"] = flow_run_id or ""
     props[EPISODES_PROP] = json.dumps(sorted(hashes))
-    frame_rows = 0
-    if todo:
-        tables = [_as_legacy_extras(frames_table(e), stored) for e in todo]
-        _check_columns(uri, todo, tables, stored)
-        frames = pa.concat_tables(tables, promote_options="default")
-        frame_rows = frames.num_rows
-        fds = _merge(frames_uri, frames, FRAME_KEYS, props)
-        rows = [episode_row(e, flow_run_id, fds.version, hashes[e.meta.episode_id]) for e in todo]
-        eds_props = props | {FRAMES_VERSION_KEY: str(fds.version)}
-        if unpaired := untrusted - {e.meta.episode_id for e in todo}:
-            eds_props[UNPAIRED_PROP] = json.dumps(sorted(unpaired))
-        eds = _merge(
-            episodes_uri, pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA), [EPISODE_KEY], eds_props
-        )
-    else:
-        fds, eds = stored, stored_episodes
-        if fds is None or eds is None:
+    tables = _frame_tables(uri, plan)  # bad columns are refused before the lease is even taken
+    with WriterLease(uri) as lease:
+        planned, plan = plan, _plan(uri, episodes, hashes, tag, default_tag)
+        if [e.meta.episode_id for e in plan.todo] != [e.meta.episode_id for e in planned.todo]:
+            tables = _frame_tables(uri, plan)  # another writer stored some of them meanwhile
+        fds, eds, frame_rows = plan.frames, plan.episodes, 0
+        if plan.todo:
+            fds, eds, frame_rows = _write(uri, plan, tables, hashes, props, flow_run_id, lease)
+        elif fds is None or eds is None:
             raise ValueError("nothing to materialise: no episodes given and no dataset exists")
-    if tag:
-        _tag(fds, tag, fds.version)
-        _tag(eds, tag, eds.version)
+        if plan.tag:
+            lease.check()
+            _tag(fds, plan.tag, fds.version)
+            _tag(eds, plan.tag, eds.version)
+    written = len(plan.todo)
+    return _result(fds, eds, written, len(episodes) - written, frame_rows, plan.tag)
+
+
+def _frame_tables(uri: str, plan: _Plan) -> list[pa.Table]:
+    """The frames rows of ``plan.todo``, checked against each other and the stored table."""
+    tables = [_as_legacy_extras(frames_table(e), plan.frames) for e in plan.todo]
+    _check_columns(uri, plan.todo, tables, plan.frames)
+    return tables
+
+
+def _write(
+    uri: str,
+    plan: _Plan,
+    tables: list[pa.Table],
+    hashes: dict[str, str],
+    props: dict[str, str],
+    flow_run_id: str | None,
+    lease: WriterLease,
+) -> tuple[lance.LanceDataset, lance.LanceDataset, int]:
+    """Commit ``plan.todo``'s frames (``tables``), then their episodes rows naming that frames
+    version; returns both tables and the frame rows written."""
+    frames = pa.concat_tables(tables, promote_options="default")
+    lease.check()
+    fds = _merge(table_uri(uri, FRAMES), frames, FRAME_KEYS, props)
+    rows = [episode_row(e, flow_run_id, fds.version, hashes[e.meta.episode_id]) for e in plan.todo]
+    eds_props = props | {FRAMES_VERSION_KEY: str(fds.version)}
+    if unpaired := plan.untrusted - {e.meta.episode_id for e in plan.todo}:
+        eds_props[UNPAIRED_PROP] = json.dumps(sorted(unpaired))
+    lease.check()
+    eds = _merge(
+        table_uri(uri, EPISODES), pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA), [EPISODE_KEY], eds_props
+    )
+    return fds, eds, frames.num_rows
+
+
+def _result(
+    fds: lance.LanceDataset, eds: lance.LanceDataset, written: int, unchanged: int, rows: int, tag: str | None
+) -> MaterialiseResult:
     return MaterialiseResult(
         frames_version=fds.version,
         episodes_version=eds.version,
-        episodes_written=len(todo),
-        episodes_unchanged=len(episodes) - len(todo),
-        frame_rows_written=frame_rows,
+        episodes_written=written,
+        episodes_unchanged=unchanged,
+        frame_rows_written=rows,
         tag=tag,
     )

@@ -93,9 +93,9 @@ def check_dataset_uri(uri: str, field: str = "--out") -> None:
 
 def check_tag_free(uri: str, tag: str | None) -> None:
     """A ``--tag`` must not already name a version other than the dataset's latest."""
-    from storage.write import refuse_numeric_tag, tag_conflict
+    from storage.write import refuse_reserved_tag, tag_conflict
 
-    refuse_numeric_tag(uri, tag, "--tag")
+    refuse_reserved_tag(uri, tag, "--tag")
     if tag and (named := tag_conflict(uri, tag)) is not None:
         raise InputError(uri, "--tag", f"{tag!r} already names version {named}; choose another tag")
 

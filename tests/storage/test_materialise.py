@@ -115,14 +115,14 @@ def test_restoring_an_old_version_makes_it_latest(tmp_path):
 def test_a_tag_cannot_be_moved_to_another_version_and_nothing_is_written(tmp_path):
     uri = str(tmp_path)
     materialise(uri, [make_episode("a")], tag="t")
-    materialise(uri, [make_episode("b", seed=1)], tag="latest")
+    materialise(uri, [make_episode("b", seed=1)], tag="newest")
     with pytest.raises(InputError, match="'t' already names version 1"):
         materialise(uri, [make_episode("c", seed=2)], tag="t")
     # naming the latest version does not let a commit that writes something move the tag either
-    with pytest.raises(InputError, match="'latest' already names version 2"):
-        materialise(uri, [make_episode("c", seed=2)], tag="latest")
+    with pytest.raises(InputError, match="'newest' already names version 2"):
+        materialise(uri, [make_episode("c", seed=2)], tag="newest")
     assert list_episode_ids(uri) == ["a", "b"] and len(list_versions(uri)) == 2
-    assert materialise(uri, [make_episode("b", seed=1)], tag="latest").episodes_written == 0  # a re-run
+    assert materialise(uri, [make_episode("b", seed=1)], tag="newest").episodes_written == 0  # a re-run
 
 
 def test_a_tag_conflicts_only_when_it_names_an_older_version(tmp_path):
