@@ -1,0 +1,98 @@
+"""A writer killed at the commit boundary (its frames committed, its episodes not), for ingest and
+generate: readers keep seeing the previous complete version, and the re-run completes the dataset."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+from typer.testing import CliRunner
+
+from flows.cli import app
+from flows.collect import collect
+from flows.generate import generate
+from flows.models import CollectParams, GenerateParams
+from storage import list_versions, open_frames, read_episodes
+from storage.write import content_hash, stored_hashes
+from tests.flows.support import ROOT, child_env, example_sessions, toy_sources, toy_spec
+
+KILLED_AT_THE_BOUNDARY = """
+import os, signal, sys
+import storage.write
+from flows.cli import main
+
+merge = storage.write._merge
+
+
+def killed_before_the_episodes_commit(uri, *args, **kwargs):
+    if uri.endswith("episodes.lance"):
+        os.kill(os.getpid(), signal.SIGKILL)
+    return merge(uri, *args, **kwargs)
+
+
+storage.write._merge = killed_before_the_episodes_commit
+sys.argv = ["umigen", *sys.argv[1:]]
+main()
+"""
+
+
+def umigen(api: str, *args: str, killed: bool = False) -> subprocess.CompletedProcess:
+    """The ``umigen`` command in a new process; ``killed``: SIGKILLed right after its frames commit."""
+    code = KILLED_AT_THE_BOUNDARY if killed else "from flows.cli import main\nmain()"
+    return subprocess.run(
+        [sys.executable, "-c", code, *args],
+        env=child_env(api),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def _complete_state(uri: str) -> tuple[int, dict[str, str]]:
+    """The version ``URI`` reads and the content hash of each of its episodes, as read back."""
+    return open_frames(uri).version, {e.meta.episode_id: content_hash(e) for e in read_episodes(uri)}
+
+
+def test_an_ingest_killed_at_the_commit_boundary(prefect_api, tmp_path):
+    first, second = example_sessions(tmp_path / "sessions", n=2)
+    out = str(tmp_path / "ds")
+    collect(CollectParams(sessions=[first], out=out, points=256, results=tmp_path / "r"))
+    before = _complete_state(out)
+    args = ["ingest", str(second), "--out", out, "--points", "256", "--results", str(tmp_path / "r")]
+    killed = umigen(prefect_api, *args, killed=True)
+    assert killed.returncode == -9, killed.stderr[-2000:]
+    assert _complete_state(out) == before  # what readers see: the previous complete version
+    assert [v.complete for v in list_versions(out)] == [True, False]  # its frames were committed
+    shown = CliRunner().invoke(app, ["data", "show", out])
+    assert shown.stderr.startswith(f"warning: {out}: version 2 holds frames without their episodes")
+    again = umigen(prefect_api, *args)
+    assert again.returncode == 0, again.stderr[-2000:]
+    number, episodes = _complete_state(out)
+    assert number == 3 and sorted(episodes) == sorted([*before[1], "umigen-example-seed0-demo1"])
+    assert episodes == stored_hashes(out)
+
+
+def test_a_generate_rewriting_episodes_killed_at_the_commit_boundary(prefect_api, tmp_path):
+    """The killed run rewrites the stored episodes with new content: readers must not pair its new
+    frames with the old episode rows."""
+    toy_sources(str(tmp_path / "src"))
+    out = str(tmp_path / "ds")
+    placements = [{"cube": [0.03, 0.0, 0.0]}]
+    spec = toy_spec(tmp_path / "spec.yaml", str(tmp_path / "src"), placements=placements)
+    generate(GenerateParams(specs=[spec], out=out, results=tmp_path / "r"))
+    before = _complete_state(out)
+    old = read_episodes(out, ["toy-toy-0-p000-q4"])[0]
+    toy_spec(spec, str(tmp_path / "src"), placements=[{"cube": [-0.03, 0.02, 0.0]}])  # same ids
+    args = ["generate", str(spec), "--out", out, "--results", str(tmp_path / "r")]
+    killed = umigen(prefect_api, *args, killed=True)
+    assert killed.returncode == -9, killed.stderr[-2000:]
+    assert _complete_state(out) == before
+    np.testing.assert_array_equal(read_episodes(out, ["toy-toy-0-p000-q4"])[0].point_cloud, old.point_cloud)
+    again = umigen(prefect_api, *args)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert "18 written" in again.stdout
+    number, episodes = _complete_state(out)
+    assert number == 3 and episodes.keys() == before[1].keys() and episodes != before[1]
+    assert episodes == stored_hashes(out)
