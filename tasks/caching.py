@@ -9,9 +9,13 @@ anything else is refused rather than guessed; (b) the task function's source (Pr
 (c) the source files of the ``umigen`` modules the task runs (``code=``), so changing the algorithm
 invalidates its cached results too.
 
-Results are pickled raw (protocol 5, no base64) to ``<results>/results`` with the small metadata
-record, which Prefect looks cache keys up in, under ``<results>/keys``. ``<results>`` is
-``$UMIGEN_RESULTS_DIR`` or ``~/.umigen/results``; a flow binds another with ``bind``.
+Results are data, never code: ``tasks.result_format`` (JSON and Arrow, checked by a digest) in
+``<results>/results``, beside the small metadata record that Prefect looks cache keys up in, under
+``<results>/keys``. ``<results>`` is ``$UMIGEN_RESULTS_DIR`` or ``~/.umigen/results``; a flow binds
+another with ``bind``. The key store checks a record before Prefect trusts it (``CacheKeys``): a
+record of another serializer, or whose result is missing, truncated or corrupted, is reported once
+(``CacheWarning``) and counts as absent, so the task runs again and its new result replaces the bad
+one; a record names its result in the results folder as it is now (copied or moved, it still works).
 """
 
 from __future__ import annotations
@@ -22,9 +26,11 @@ import dataclasses
 import functools
 import hashlib
 import importlib.util
+import json
 import os
-import pickle
+import threading
 import uuid
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any, Literal
@@ -33,11 +39,13 @@ import numpy as np
 from prefect import Task
 from prefect.cache_policies import TASK_SOURCE, CachePolicy
 from prefect.context import TaskRunContext
+from prefect.filesystems import LocalFileSystem
 from prefect.serializers import Serializer
 from pydantic import BaseModel
 
 from schemas.episode import Episode
 from storage.write import content_hash
+from tasks import result_format
 
 RESULTS_ENV = "UMIGEN_RESULTS_DIR"
 KEY_FORMAT = b"umigen-cache-key/1"
@@ -222,7 +230,7 @@ class WhileOutputHolds(CachePolicy):
 
     def _recorded(self, key: str) -> bool:
         """Whether the key store (a local folder) holds a record under ``key``."""
-        return isinstance(self.key_storage, str | Path) and (Path(self.key_storage) / key).is_file()
+        return isinstance(self.key_storage, CacheKeys) and self.key_storage._resolve_path(key).is_file()
 
 
 @dataclasses.dataclass
@@ -241,16 +249,109 @@ class CodeVersion(CachePolicy):
         return code_digest(self.modules) if self.modules else None
 
 
-class RawPickle(Serializer):
-    """Pickle (protocol 5) without Prefect's base64 wrapping: for result files beside a key store."""
+class DataSerializer(Serializer):
+    """Results in ``tasks.result_format``: data only, checked on read."""
 
-    type: Literal["umigen-raw-pickle"] = "umigen-raw-pickle"
+    type: Literal["umigen-data"] = "umigen-data"
 
     def dumps(self, obj: Any) -> bytes:
-        return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+        return result_format.dumps(obj)
 
     def loads(self, blob: bytes) -> Any:
-        return pickle.loads(blob)
+        return result_format.loads(blob)
+
+
+class CacheWarning(UserWarning):
+    """A cached result could not be used (it is computed again)."""
+
+
+class CacheKeys(LocalFileSystem):
+    """The key store (Prefect's result metadata records) of the results in the folder ``results``.
+
+    Records are read and written in the key folder by their name only, each written whole (a
+    temporary file, then renamed). A record is given to Prefect only when its serializer is ours and
+    its result file checks (``tasks.result_format``), with the result's location set to ``results``
+    (so a copied or moved results folder is read where it is now); otherwise it is reported once
+    (``CacheWarning``) and counts as absent: ``read_path`` raises, which Prefect takes as no record,
+    so the task runs again and writes a good one."""
+
+    _block_type_name = "UMIGen cache keys"
+    results: str
+
+    def _resolve_path(self, path: str) -> Path:
+        base = Path(self.basepath or ".").expanduser().resolve()
+        return base if path is None else base / Path(path).name
+
+    def read_path(self, path: str, _sync: bool = True) -> bytes:
+        where = self._resolve_path(path)
+        try:
+            record = json.loads(where.read_bytes())
+            if record.get("serializer", {}).get("type") != DataSerializer().type:
+                other = record.get("serializer")
+                raise result_format.BadResultError(f"written by another serializer ({other})")
+            result = Path(self.results) / Path(str(record["storage_key"])).name
+            _check_result(result)
+        except FileNotFoundError:
+            raise
+        except (OSError, ValueError, KeyError, AttributeError, result_format.BadResultError) as err:
+            _report(where, err)
+            raise ValueError(f"{where}: unusable cached result: {err}") from None
+        return json.dumps({**record, "storage_key": str(result), "storage_block_id": None}).encode()
+
+    async def aread_path(self, path: str) -> bytes:
+        return self.read_path(path)
+
+    def write_path(self, path: str, content: bytes, _sync: bool = True) -> str:
+        target = self._resolve_path(path)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(f".{target.name}.{uuid.uuid4().hex}.tmp")
+        tmp.write_bytes(content)
+        os.replace(tmp, target)
+        return str(target)
+
+    async def awrite_path(self, path: str, content: bytes) -> str:
+        return self.write_path(path, content)
+
+
+_checked: dict[tuple[str, int, int, int], str | None] = {}
+"""(result file, inode, size, mtime) → why its record is unusable (None: usable), once per process."""
+_checked_lock = threading.Lock()
+
+
+def _check_result(path: Path) -> None:
+    """``result_format.check`` of the file at ``path``, remembered by its identity."""
+    st = path.stat()
+    key = (str(path), st.st_ino, st.st_size, st.st_mtime_ns)
+    with _checked_lock:
+        known = key in _checked
+        why = _checked.get(key)
+    if not known:
+        try:
+            result_format.check(path.read_bytes())
+            why = None
+        except result_format.BadResultError as err:
+            why = str(err)
+        with _checked_lock:
+            _checked[key] = why
+    if why is not None:
+        raise result_format.BadResultError(why)
+
+
+_reported: set[str] = set()
+
+
+def _report(record: Path, err: BaseException) -> None:
+    """Warn once per process and record that the cached result of ``record`` is recomputed."""
+    message = f"{record}: cached result not used ({err}); computing it again"
+    if message not in _reported:
+        _reported.add(message)
+        warnings.warn(message, CacheWarning, stacklevel=2)
+
+
+def _stores(root: Path) -> tuple[Path, CacheKeys]:
+    """Where the results under ``root`` live, and their key store."""
+    results = root / "results"
+    return results, CacheKeys(basepath=str(root / "keys"), results=str(results))
 
 
 def cached(
@@ -259,22 +360,23 @@ def cached(
     holds: Callable[[dict[str, Any]], bool] | None = None,
 ) -> dict[str, Any]:
     """``@task`` options of a cached task: key from the inputs by content (less ``exclude``), the task
-    source and the ``code`` modules, reused only while ``holds(inputs)`` (if given); raw pickle
-    results; the default results dir."""
+    source and the ``code`` modules, reused only while ``holds(inputs)`` (if given);
+    ``tasks.result_format`` results; the default results dir."""
     policy = ContentInputs(exclude=exclude) + TASK_SOURCE + CodeVersion(modules=code)
     if holds is not None:
         policy = WhileOutputHolds(inner=policy, holds=holds)
+    results, keys = _stores(results_dir())
     return {
-        "cache_policy": policy.configure(key_storage=results_dir() / "keys"),
+        "cache_policy": policy.configure(key_storage=keys),
         "persist_result": True,
-        "result_serializer": RawPickle(),
-        "result_storage": results_dir() / "results",
+        "result_serializer": DataSerializer(),
+        "result_storage": results,
     }
 
 
 def bind(task: Task, results: Path | str | None) -> Task:
     """``task`` with its results and cache keys under ``results`` (None: the default dir)."""
-    root = results_dir(results)
+    results_folder, keys = _stores(results_dir(results))
     return task.with_options(
-        result_storage=root / "results", cache_policy=task.cache_policy.configure(key_storage=root / "keys")
+        result_storage=results_folder, cache_policy=task.cache_policy.configure(key_storage=keys)
     )

@@ -173,18 +173,19 @@ def test_sigkill_during_materialisation_keeps_previous_version_and_rerun_complet
 
 
 def test_two_flows_writing_one_dataset_at_once_lose_nothing(first_run, prefect_api, tmp_path):
-    """Two child processes (fresh interpreters: Lance is not fork-safe) commit at the same moment."""
+    """Two child processes (fresh interpreters: Lance is not fork-safe) enter the commit at the same
+    moment; the second to take the dataset's writer lease writes its episodes after the first."""
     barrier = """
 import os, time
-import storage.write as w
-real = w._merge
-def merge(uri, table, keys, props):
+import tasks.materialise as m
+real = m.materialise
+def materialise(*args, **kwargs):
     open(os.environ["UMIGEN_TEST_MARK"] + "." + os.environ["UMIGEN_TEST_NAME"], "w").close()
     here = os.path.dirname(os.environ["UMIGEN_TEST_MARK"])
     while len([p for p in os.listdir(here) if p.startswith("go.")]) < 2:
         time.sleep(0.01)
-    return real(uri, table, keys, props)
-w._merge = merge
+    return real(*args, **kwargs)
+m.materialise = materialise
 """
     out, src = str(tmp_path / "ds"), str(first_run["root"] / "src")
     procs = []

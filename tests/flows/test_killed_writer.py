@@ -37,11 +37,10 @@ main()
 """
 
 
-def umigen(api: str, *args: str, killed: bool = False) -> subprocess.CompletedProcess:
-    """The ``umigen`` command in a new process; ``killed``: SIGKILLed right after its frames commit."""
-    code = KILLED_AT_THE_BOUNDARY if killed else "from flows.cli import main\nmain()"
+def killed_umigen(api: str, *args: str) -> subprocess.CompletedProcess:
+    """The ``umigen`` command in a new process, SIGKILLed right after its frames commit."""
     return subprocess.run(
-        [sys.executable, "-c", code, *args],
+        [sys.executable, "-c", KILLED_AT_THE_BOUNDARY, *args],
         env=child_env(api),
         cwd=ROOT,
         capture_output=True,
@@ -61,14 +60,14 @@ def test_an_ingest_killed_at_the_commit_boundary(prefect_api, tmp_path):
     collect(CollectParams(sessions=[first], out=out, points=256, results=tmp_path / "r"))
     before = _complete_state(out)
     args = ["ingest", str(second), "--out", out, "--points", "256", "--results", str(tmp_path / "r")]
-    killed = umigen(prefect_api, *args, killed=True)
+    killed = killed_umigen(prefect_api, *args)
     assert killed.returncode == -9, killed.stderr[-2000:]
     assert _complete_state(out) == before  # what readers see: the previous complete version
     assert [v.complete for v in list_versions(out)] == [True, False]  # its frames were committed
     shown = CliRunner().invoke(app, ["data", "show", out])
     assert shown.stderr.startswith(f"warning: {out}: version 2 holds frames without their episodes")
-    again = umigen(prefect_api, *args)
-    assert again.returncode == 0, again.stderr[-2000:]
+    again = collect(CollectParams(sessions=[second], out=out, points=256, results=tmp_path / "r"))
+    assert again.written == 1
     number, episodes = _complete_state(out)
     assert number == 3 and sorted(episodes) == sorted([*before[1], "umigen-example-seed0-demo1"])
     assert episodes == stored_hashes(out)
@@ -86,13 +85,12 @@ def test_a_generate_rewriting_episodes_killed_at_the_commit_boundary(prefect_api
     old = read_episodes(out, ["toy-toy-0-p000-q4"])[0]
     toy_spec(spec, str(tmp_path / "src"), placements=[{"cube": [-0.03, 0.02, 0.0]}])  # same ids
     args = ["generate", str(spec), "--out", out, "--results", str(tmp_path / "r")]
-    killed = umigen(prefect_api, *args, killed=True)
+    killed = killed_umigen(prefect_api, *args)
     assert killed.returncode == -9, killed.stderr[-2000:]
     assert _complete_state(out) == before
     np.testing.assert_array_equal(read_episodes(out, ["toy-toy-0-p000-q4"])[0].point_cloud, old.point_cloud)
-    again = umigen(prefect_api, *args)
-    assert again.returncode == 0, again.stderr[-2000:]
-    assert "18 written" in again.stdout
+    again = generate(GenerateParams(specs=[spec], out=out, results=tmp_path / "r"))
+    assert again.written == 18 and again.cached_branches == again.branches  # the killed run's branches
     number, episodes = _complete_state(out)
     assert number == 3 and episodes.keys() == before[1].keys() and episodes != before[1]
     assert episodes == stored_hashes(out)

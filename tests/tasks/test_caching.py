@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from schemas import Intrinsics
-from tasks.caching import RawPickle, code_digest, fingerprint
+from tasks.caching import DataSerializer, code_digest, fingerprint
+from tasks.result_format import MAGIC, BadResultError
 from tests.flows.support import ROOT
 from tests.generation.synthetic import synthetic_episode
 
@@ -88,16 +92,49 @@ def test_code_digest_follows_the_modules_sources(tmp_path, monkeypatch):
     assert code_digest(("fake_algo",)) != first
 
 
-def test_results_pickle_raw_and_round_trip_an_episode():
+def test_results_are_data_that_round_trips_every_result_type():
+    from storage.write import MaterialiseResult, content_hash
+    from tasks.result_format import MAGIC
+
     ep = synthetic_episode()
-    blob = RawPickle().dumps([ep])
-    assert blob[:1] == b"\x80"  # a pickle, not base64 text
-    back = RawPickle().loads(blob)[0]
-    np.testing.assert_array_equal(back.point_cloud, ep.point_cloud)
-    assert back.meta == ep.meta
+    ep.extras["object_poses"] = np.arange(30 * 2 * 7, dtype=np.float64).reshape(30, 2, 7)
+    values = [
+        [ep],
+        MaterialiseResult(3, 4, 5, 6, 7, "tag"),
+        Path("/runs/ckpt"),
+        ["a", "b"],
+        MODEL,
+        {"k": (1, 2.5, None)},
+    ]
+    for value in values:
+        blob = DataSerializer().dumps(value)
+        assert blob.startswith(MAGIC) and b"\x80\x04\x95" not in blob[:64]  # no pickle frame
+        back = DataSerializer().loads(blob)
+        if value is values[0]:
+            assert content_hash(back[0]) == content_hash(ep)
+        else:
+            assert back == value
 
 
-def test_raw_pickle_is_found_by_name_when_prefect_reads_result_metadata():
+def _framed(doc: dict) -> bytes:
+    """A result file holding the JSON document ``doc`` and a digest that matches it."""
+    body = json.dumps({"value": doc}).encode()
+    body = len(body).to_bytes(8, "little") + body
+    return MAGIC + hashlib.sha256(body).digest() + body
+
+
+def test_a_result_that_does_not_check_is_refused_and_names_no_code_it_could_run():
+    with pytest.raises(BadResultError, match="digest does not match"):
+        DataSerializer().loads(DataSerializer().dumps(MODEL)[:-5])  # truncated
+    assert DataSerializer().loads(_framed({"$path": "/x"})) == Path("/x")
+    for name in ("os:system", "subprocess:Popen", "builtins:eval"):
+        with pytest.raises(BadResultError, match=f"{name}: not a class of an imported UMIGen module"):
+            DataSerializer().loads(_framed({"$dataclass": name, "fields": {"args": "touch pwned"}}))
+    with pytest.raises(BadResultError, match="not a model or dataclass"):
+        DataSerializer().loads(_framed({"$model": "tasks.caching:results_dir", "json": {}}))
+
+
+def test_the_data_serializer_is_found_by_name_when_prefect_reads_result_metadata():
     from prefect.serializers import Serializer
 
-    assert isinstance(Serializer(type="umigen-raw-pickle"), RawPickle)
+    assert isinstance(Serializer(type="umigen-data"), DataSerializer)
