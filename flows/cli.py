@@ -91,6 +91,9 @@ def ingest(
             emit_events=events,
             results=results,
         )
+        from tasks.ingest import warm_up
+
+        warm_up()
         session.ready()
         with Progress().shown():
             r = collect(params)

@@ -15,7 +15,7 @@ from flows import artifacts
 from flows.events import emit_session_collected
 from flows.models import CollectParams, CollectResult
 from tasks.caching import bind, code_version, episode_hash, fingerprint, remembering_hashes
-from tasks.ingest import INGEST_CODE, IngestOptions, ingest_session
+from tasks.ingest import IngestOptions, ingest_session
 from tasks.materialise import commit_episodes
 
 
@@ -40,7 +40,7 @@ def collect(params: CollectParams) -> CollectResult:
             lineage={
                 "flow": "collect",
                 "sessions": json.dumps([s.name for s in sessions]),
-                "code_version": code_version(INGEST_CODE),
+                "code_version": code_version(ingest_session),
             },
             flow_run_id=str(flow_run.id),
         ).result

@@ -19,7 +19,7 @@ from prefect.runtime import flow_run
 from flows import artifacts
 from flows.models import GenerateParams, GenerateResult
 from tasks.caching import bind, code_version, fingerprint
-from tasks.generate import GENERATION_CODE, JobPlan, annotate, generate_branch, inputs_fingerprint
+from tasks.generate import JobPlan, annotate, generate_branch, inputs_fingerprint
 from tasks.materialise import commit_episodes
 from tasks.progress import report
 
@@ -29,7 +29,7 @@ def default_tag(plans: list[JobPlan]) -> str:
     when that already names another version: a tag names one version). Equal inputs and code give
     equal episodes, so a re-run's commit keeps the tag."""
     names = "+".join(dict.fromkeys(p.spec.name for p in plans))
-    inputs = fingerprint([(p.spec_hash, p.source_hashes) for p in plans], code_version(GENERATION_CODE))
+    inputs = fingerprint([(p.spec_hash, p.source_hashes) for p in plans], code_version(generate_branch))
     return f"{names}-{inputs[:8]}"
 
 
@@ -41,7 +41,7 @@ def lineage(plans: list[JobPlan]) -> dict[str, str]:
         "source_hashes": json.dumps(
             {sid: h for p in plans for sid, h in zip(p.source_ids, p.source_hashes, strict=True)}
         ),
-        "code_version": code_version(GENERATION_CODE),
+        "code_version": code_version(generate_branch),
     }
 
 

@@ -23,7 +23,7 @@ def sim_collect(params: SimCollectParams) -> CollectResult:
         episodes,
         tag=params.tag,
         default_tag=f"sim-{params.task}-{params.robot}-n{params.n}-s{params.seed}",
-        lineage={"flow": "sim-collect", "code_version": code_version(("umigen.sim",))},
+        lineage={"flow": "sim-collect", "code_version": code_version(collect_expert)},
         flow_run_id=str(flow_run.id),
     ).result
     ids = [e.meta.episode_id for e in episodes]

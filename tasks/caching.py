@@ -6,8 +6,9 @@ bytes), a numpy array by dtype, shape and bytes, a ``Path`` by the bytes of the 
 under the folder (dot-files skipped), containers element by element; an object with a
 ``cache_fingerprint()`` method by what it returns (to leave out what does not change the result);
 anything else is refused rather than guessed; (b) the task function's source (Prefect's TASK_SOURCE);
-(c) the source files of the ``umigen`` modules the task runs (``code=``), so changing the algorithm
-invalidates its cached results too.
+(c) the source files of every project module the task's module imports, followed through the project
+(``tasks.imports``: lazy imports and modules named for ``require`` too), so changing the algorithm, a
+schema's default or a reader invalidates its cached results too.
 
 Results are data, never code: ``tasks.result_format`` (JSON and Arrow, checked by a digest) in
 ``<results>/results``, beside the small metadata record that Prefect looks cache keys up in, under
@@ -25,13 +26,12 @@ import contextvars
 import dataclasses
 import functools
 import hashlib
-import importlib.util
 import json
 import os
 import threading
 import uuid
 import warnings
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, Literal
 
@@ -46,6 +46,7 @@ from pydantic import BaseModel
 from schemas.episode import Episode
 from storage.write import content_hash
 from tasks import result_format
+from tasks.imports import ROOT, closure, module_file
 
 RESULTS_ENV = "UMIGEN_RESULTS_DIR"
 KEY_FORMAT = b"umigen-cache-key/1"
@@ -159,33 +160,24 @@ def fingerprint(*values: Any) -> str:
     return h.hexdigest()
 
 
-def _module_files(name: str) -> Iterable[tuple[str, Path]]:
-    """(name relative to the module, path) of a module's source file, or of every one of a package."""
-    spec = importlib.util.find_spec(name)
-    if spec is None or spec.origin is None:
-        raise ModuleNotFoundError(f"cache policy: no module {name!r}")
-    origin = Path(spec.origin)
-    if spec.submodule_search_locations:
-        return [(f.relative_to(origin.parent).as_posix(), f) for f in sorted(origin.parent.rglob("*.py"))]
-    return [(origin.name, origin)]
-
-
 @functools.cache
-def code_digest(modules: tuple[str, ...]) -> str:
-    """Hash of the source files of ``modules`` (a package: every ``.py`` under it)."""
-    h = hashlib.sha256(b"code")
-    for name in sorted(modules):
-        for rel, f in _module_files(name):
-            _chunk(h, b"n", f"{name}:{rel}".encode())
-            _feed_file(h, f)
+def code_digest(module: str, root: Path = ROOT) -> str:
+    """Hash of the sources of every project module that importing ``module`` runs
+    (``tasks.imports.closure``), from the checkout at ``root``."""
+    h = hashlib.sha256(b"code/2")
+    for name in closure(module, root):
+        path = module_file(name, root)
+        assert path is not None
+        _chunk(h, b"n", name.encode())
+        _feed_file(h, path)
     return h.hexdigest()
 
 
-def code_version(modules: tuple[str, ...]) -> str:
-    """``umigen-<version>+<digest of modules' sources>``: the code version recorded in lineage."""
+def code_version(task: Task) -> str:
+    """``umigen-<version>+<digest of the code task runs>``: the code version recorded in lineage."""
     from umigen import __version__
 
-    return f"umigen-{__version__}+{code_digest(modules)[:12]}"
+    return f"umigen-{__version__}+{code_digest(task.fn.__module__)[:12]}"
 
 
 @dataclasses.dataclass
@@ -235,9 +227,8 @@ class WhileOutputHolds(CachePolicy):
 
 @dataclasses.dataclass
 class CodeVersion(CachePolicy):
-    """Key from the source files of the ``umigen`` modules a task runs."""
-
-    modules: tuple[str, ...] = ()
+    """Key from the sources of every project module the task's module runs (``code_digest``): its
+    imports, followed through the project, so no module it uses is left out by hand."""
 
     def compute_key(
         self,
@@ -246,7 +237,7 @@ class CodeVersion(CachePolicy):
         flow_parameters: dict[str, Any],
         **kwargs: Any,
     ) -> str | None:
-        return code_digest(self.modules) if self.modules else None
+        return code_digest(task_ctx.task.fn.__module__)
 
 
 class DataSerializer(Serializer):
@@ -355,14 +346,13 @@ def _stores(root: Path) -> tuple[Path, CacheKeys]:
 
 
 def cached(
-    code: tuple[str, ...] = (),
     exclude: tuple[str, ...] = (),
     holds: Callable[[dict[str, Any]], bool] | None = None,
 ) -> dict[str, Any]:
     """``@task`` options of a cached task: key from the inputs by content (less ``exclude``), the task
-    source and the ``code`` modules, reused only while ``holds(inputs)`` (if given);
+    source and the code it runs (``CodeVersion``), reused only while ``holds(inputs)`` (if given);
     ``tasks.result_format`` results; the default results dir."""
-    policy = ContentInputs(exclude=exclude) + TASK_SOURCE + CodeVersion(modules=code)
+    policy = ContentInputs(exclude=exclude) + TASK_SOURCE + CodeVersion()
     if holds is not None:
         policy = WhileOutputHolds(inner=policy, holds=holds)
     results, keys = _stores(results_dir())

@@ -36,7 +36,7 @@ def _sessions_exist(inputs: dict) -> bool:
 
 @task(
     name="make-example-sessions",
-    **cached(code=("umigen.example",), holds=_sessions_exist),
+    **cached(holds=_sessions_exist),
 )
 def make_example_sessions(out_dir: str, n_demos: int = EXAMPLE_DEMOS) -> list[str]:
     """Write the bundled example's session folders ``out_dir/demo_<i>``; returns their paths."""

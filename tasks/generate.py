@@ -31,8 +31,6 @@ from umigen.generation import GenerationJob
 from umigen.generation.job import read_spec, spec_hash, variant_hash
 from umigen.generation.sources import resolve_uri
 
-GENERATION_CODE = ("umigen.generation", "umigen.geometry", "umigen.segmentation", "umigen.io.dp3_zarr")
-
 
 class Branch(BaseModel):
     """One generate task: source episode ``source_index`` of a job × placements ``placement_ids``."""
@@ -129,7 +127,7 @@ def inputs_fingerprint(spec_path: Path) -> str:
 
 def warm_up(spec_paths: list[Path]) -> None:
     """Do the first-use work of ``annotate`` ahead (imports, code digest), e.g. while the API starts."""
-    code_digest(GENERATION_CODE)
+    code_digest(__name__)
     if any(read_spec(p).source.format == "dp3-zarr" for p in spec_paths):
         import umigen.io.dp3_zarr  # noqa: F401  (zarr is slow to import)
 
@@ -171,7 +169,7 @@ def job_of(branch: Branch) -> GenerationJob:
     return known[0]
 
 
-@task(name="annotate", task_run_name="annotate-{spec_path.stem}", **cached(code=GENERATION_CODE))
+@task(name="annotate", task_run_name="annotate-{spec_path.stem}", **cached())
 def annotate(spec_path: Path, inputs: str) -> JobPlan:
     """Load and check the job of ``spec_path`` (``inputs``: its ``inputs_fingerprint``, for the key)."""
     job = load_job(spec_path)
@@ -190,7 +188,7 @@ def annotate(spec_path: Path, inputs: str) -> JobPlan:
 @task(
     name="generate",
     task_run_name="generate-{branch.name}",
-    **cached(code=GENERATION_CODE),
+    **cached(),
 )
 def generate_branch(branch: Branch) -> list[Episode]:
     """The generated episodes of one source episode × its placements (all their perturbations)."""

@@ -7,15 +7,18 @@ from pathlib import Path
 from prefect import task
 
 from schemas.episode import Episode
-from tasks.caching import cached
+from tasks.caching import cached, code_digest
 from tasks.progress import report
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.io.session_folder import read_session
 
-INGEST_CODE = ("umigen.calibration", "umigen.io.session_folder", "umigen.io.csv_tables", "umigen.geometry")
+
+def warm_up() -> None:
+    """Do the first-use work of the task's cache key ahead (its code digest), e.g. while the API starts."""
+    code_digest(__name__)
 
 
-@task(name="ingest-session", task_run_name="ingest-{session.name}", **cached(code=INGEST_CODE))
+@task(name="ingest-session", task_run_name="ingest-{session.name}", **cached())
 def ingest_session(
     session: Path, calibration: Path | None = None, options: IngestOptions | None = None
 ) -> Episode:

@@ -23,8 +23,6 @@ from tasks.optional import require
 from umigen.policy.factory import POLICIES
 
 PRESETS, CAMERAS, FRAMES = get_args(Preset), get_args(Camera), get_args(Frame)
-POLICY_CODE = ("umigen.policy",)
-SIM_CODE = ("umigen.sim",)
 
 
 def dataset_fingerprint(ref: str) -> str:
@@ -74,7 +72,7 @@ def _trained(inputs: dict[str, Any]) -> bool:
     return final_checkpoint(inputs["config"]).is_dir()
 
 
-@task(name="train", **cached(code=POLICY_CODE, holds=_trained))
+@task(name="train", **cached(holds=_trained))
 def train_policy(config: TrainConfig, data: str) -> Path:
     """Train per ``config`` (``data``: ``dataset_fingerprint(config.dataset)``, for the key), reading
     an object-store dataset with storage's options; returns the final checkpoint folder."""
@@ -85,7 +83,7 @@ def train_policy(config: TrainConfig, data: str) -> Path:
 @task(
     name="evaluate",
     task_run_name="evaluate-{checkpoint.name}",
-    **cached(code=(*POLICY_CODE, *SIM_CODE), exclude=("workers",)),
+    **cached(exclude=("workers",)),
 )
 def evaluate_policy(
     checkpoint: Path,

@@ -17,7 +17,7 @@ from tasks.optional import require
 @task(
     name="sim-collect",
     task_run_name="sim-collect-{task_name}-{robot}",
-    **cached(code=("umigen.sim",)),
+    **cached(),
 )
 def collect_expert(
     task_name: str, robot: str, n: int, seed: int = 0, points: int = 1024, camera_size: int = 84

@@ -3,10 +3,11 @@ never imports Prefect."""
 
 from __future__ import annotations
 
-import ast
 from pathlib import Path
 
 import pytest
+
+from tasks.imports import imported_names
 
 ROOT = Path(__file__).resolve().parents[1]
 MAY_IMPORT = {
@@ -22,14 +23,9 @@ COMMAND = {"flows/cli.py": {"deploy"}}
 
 
 def imported(path: Path) -> set[str]:
-    """Top-level names of every module ``path`` imports, at any depth (lazy imports too)."""
-    names = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
-            names |= {a.name.split(".")[0] for a in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.add(node.module.split(".")[0])
-    return names
+    """Top-level names of every module ``path`` imports in a statement, at any depth (lazy imports
+    too): ``tasks.imports``'s walk, which also gives each cached task its code."""
+    return {name.split(".")[0] for name in imported_names(path, ROOT, dynamic=False)}
 
 
 @pytest.mark.parametrize("package", sorted(MAY_IMPORT))

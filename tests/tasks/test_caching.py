@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -13,8 +14,8 @@ import pytest
 
 from schemas import Intrinsics
 from tasks.caching import DataSerializer, code_digest, fingerprint
+from tasks.imports import PACKAGES, ROOT, closure, imported_names
 from tasks.result_format import MAGIC, BadResultError
-from tests.flows.support import ROOT
 from tests.generation.synthetic import synthetic_episode
 
 MODEL = Intrinsics(width=4, height=3, fx=1.0, fy=1.0, cx=2.0, cy=1.5)
@@ -81,15 +82,53 @@ def test_keys_agree_across_processes():
     assert out.stdout.strip() == fingerprint(MODEL, synthetic_episode(), {"a": [1, 2.5, None]})
 
 
-def test_code_digest_follows_the_modules_sources(tmp_path, monkeypatch):
-    pkg = tmp_path / "fake_algo"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text("X = 1\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    first = code_digest(("fake_algo",))
-    (pkg / "__init__.py").write_text("X = 2\n")
-    code_digest.cache_clear()
-    assert code_digest(("fake_algo",)) != first
+@pytest.fixture
+def checkout(tmp_path):
+    """A copy of the project's packages (sources only) whose files a test may edit."""
+    for package in PACKAGES:
+        shutil.copytree(ROOT / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    return tmp_path
+
+
+def _edited(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new))
+
+
+def test_a_task_hashes_the_code_its_module_imports_followed_through_the_project():
+    ingest, generate = closure("tasks.ingest"), closure("tasks.generate")
+    assert {"schemas.calibration", "umigen.io.yaml_model", "umigen.calibration.apply"} <= set(ingest)
+    assert {"schemas.generation", "schemas.annotation", "umigen.io.dp3_zarr"} <= set(generate)
+    assert "umigen.policy.training" in closure("tasks.policy")  # named for require("umigen.policy", …)
+    assert "umigen.policy.dp3.modeling_dp3" in closure("tasks.policy")  # imported by a computed name
+    assert not any(m.startswith(("umigen.sim", "umigen.policy")) for m in ingest)
+
+
+@pytest.mark.parametrize(
+    ("module", "old", "new"),
+    [
+        (
+            "schemas/calibration.py",
+            "DEFAULT_DEPTH_RANGE_M = (0.1, 2.0)",
+            "DEFAULT_DEPTH_RANGE_M = (0.1, 2.5)",
+        ),
+        ("umigen/io/yaml_model.py", '"file") -> Model:', '"the file") -> Model:'),
+    ],
+)
+def test_editing_a_default_the_ingest_task_reads_invalidates_its_cached_results(checkout, module, old, new):
+    before = _ingest_code(checkout)
+    _edited(checkout / "umigen/sim/spec.py", '"""What', '"""Not read by ingest. What')
+    assert _ingest_code(checkout) == before  # code the ingest task never runs
+    _edited(checkout / module, old, new)
+    assert _ingest_code(checkout) != before
+
+
+def _ingest_code(checkout: Path) -> str:
+    """The ingest task's code digest in ``checkout`` as its files are now (a new process's view)."""
+    for memo in (closure, imported_names, code_digest):
+        memo.cache_clear()
+    return code_digest("tasks.ingest", checkout)
 
 
 def test_results_are_data_that_round_trips_every_result_type():
