@@ -5,7 +5,9 @@ A subfolder with a ``session.json`` is taken as finished when its digest (every 
 and modification time: cheap enough to take for every folder on every poll) is the same on two polls
 in a row (a recorder still writing changes it). What was ingested is remembered, by digest, in
 ``<inbox>/.umigen-ingested.json``; a session whose files change is ingested again (the ingest task's
-content-hash cache then skips a session whose bytes did not change).
+content-hash cache then skips a session whose bytes did not change). A folder that is a link to
+somewhere outside the inbox is refused (reported once, never ingested); inside a session, the reader
+refuses any file that a link takes outside the session folder.
 """
 
 from __future__ import annotations
@@ -52,6 +54,13 @@ class Inbox:
                 out.append((folder, digest))
         return out
 
+    def holds(self, folder: Path) -> bool:
+        """Whether ``folder`` lies inside the inbox once links are followed."""
+        return folder.resolve().is_relative_to(self.root.resolve())
+
+    def refusal(self, folder: Path) -> InputError:
+        return InputError(folder, "<folder>", f"a link to {folder.resolve()}, outside the inbox: not ingested")
+
     def mark(self, folder: Path, digest: str) -> None:
         self.done[folder.name] = digest
         tmp = self.state_path.with_suffix(".tmp")
@@ -69,7 +78,7 @@ def ingest_ready(
     for folder, digest in inbox.ready(settle):
         params = CollectParams(sessions=[folder], out=out, calibration=calibration, results=results)
         try:
-            out_list.append(collect(params))
+            out_list.append(collect(params) if inbox.holds(folder) else inbox.refusal(folder))
         except Exception as err:  # reported by ``watch``; the next session still runs
             out_list.append(err)
         inbox.mark(folder, digest)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -122,3 +123,21 @@ def test_a_bad_row_after_blank_lines_is_named_by_its_line_in_the_file(session):
     path.write_text("\n".join([lines[0], "", "", *lines[1:]]) + "\n")  # two blank lines: now 8 and 9
     with pytest.raises(InputError, match=r"poses.csv: line 9.timestamp_s: timestamps must be strictly"):
         ingest(session)
+
+
+@pytest.mark.parametrize("name", ["session.json", "frames.csv", "depth/000002.png", "color/000002.png"])
+def test_a_file_linked_to_outside_the_session_folder_is_refused_whichever_it_is(session, tmp_path, name):
+    outside = tmp_path / "elsewhere" / Path(name).name
+    outside.parent.mkdir()
+    shutil.move(session / name, outside)  # the same bytes, reached through a link
+    (session / name).symlink_to(outside)
+    with pytest.raises(
+        InputError, match=rf"s/{name}: <file>: a link to {outside}, outside the session folder"
+    ):
+        ingest(session)
+
+
+def test_a_link_that_stays_inside_the_session_folder_is_read(session):
+    shutil.move(session / "depth" / "000002.png", session / "spare.png")
+    (session / "depth" / "000002.png").symlink_to(session / "spare.png")
+    assert ingest(session).length == read_session(session).num_frames

@@ -52,3 +52,18 @@ def test_a_session_failing_for_another_reason_is_reported_and_the_watcher_goes_o
     (out,) = ingest_ready(Inbox(tmp_path), str(tmp_path / "recorded"), settle=False)
     assert isinstance(out, OSError) and out.errno == 28
     assert ingest_ready(Inbox(tmp_path), str(tmp_path / "recorded"), settle=False) == []  # not retried
+
+
+def test_a_session_folder_linked_from_outside_the_inbox_is_refused_and_not_ingested(tmp_path, prefect_api):
+    outside = example_sessions(tmp_path / "elsewhere")[0]  # a good session, but not in the inbox
+    inbox_dir = tmp_path / "inbox"
+    inbox_dir.mkdir()
+    (inbox_dir / "linked").symlink_to(outside, target_is_directory=True)
+    recorded = tmp_path / "recorded"
+    (out,) = ingest_ready(Inbox(inbox_dir), str(recorded), results=tmp_path / "results", settle=False)
+    assert isinstance(out, InputError)
+    assert (
+        str(out) == f"{inbox_dir / 'linked'}: <folder>: a link to {outside}, outside the inbox: not ingested"
+    )
+    assert not recorded.exists()
+    assert ingest_ready(Inbox(inbox_dir), str(recorded), settle=False) == []  # reported once

@@ -6,14 +6,16 @@
 ```
 
 ``session.json`` may name other relative locations for these in an optional ``files`` object
-(``{"frames": ..., "poses": ..., "gripper": ..., "depth_dir": ..., "color_dir": ...}``); every path must
-stay inside the session folder.
+(``{"frames": ..., "poses": ..., "gripper": ..., "depth_dir": ..., "color_dir": ...}``). Every file the
+session is read from (``session.json`` and each image included) must lie inside the session folder once
+links are followed: a symbolic link to anywhere else is refused, naming the file.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -65,13 +67,14 @@ class SessionRecording:
         return len(self.frame_ids)
 
     def depth_path(self, i: int) -> Path:
-        return self.root / self.files.depth_dir / f"{int(self.frame_ids[i]):06d}.png"
+        """Frame ``i``'s depth image (InputError if a link takes it outside the session folder)."""
+        return contained(self.root, self.root / self.files.depth_dir / f"{int(self.frame_ids[i]):06d}.png")
 
     def color_path(self, i: int) -> Path:
-        return self.root / self.files.color_dir / f"{int(self.frame_ids[i]):06d}.png"
+        return contained(self.root, self.root / self.files.color_dir / f"{int(self.frame_ids[i]):06d}.png")
 
     def has_color(self) -> bool:
-        return (self.root / self.files.color_dir).is_dir()
+        return contained(self.root, self.root / self.files.color_dir).is_dir()
 
     def depth_m(self, i: int) -> np.ndarray:
         """Depth of frame ``i`` in metres, (H, W) float32; 0 where there is no return."""
@@ -113,15 +116,23 @@ def read_png(path: Path, field: str, dtype: type, manifest: SessionManifest) -> 
     return array
 
 
-def _inside(root: Path, rel: str, field: str) -> Path:
-    path = (root / rel).resolve()
-    if not path.is_relative_to(root.resolve()):
-        raise InputError(root / "session.json", f"files.{field}", f"path {rel!r} escapes the session folder")
+def contained(root: Path, path: Path) -> Path:
+    """``path``, or InputError naming it when following its links lands outside ``root``."""
+    real = path.resolve()
+    if not real.is_relative_to(root.resolve()):
+        raise InputError(path, "<file>", f"a link to {real}, outside the session folder {root}")
     return path
 
 
+def _inside(root: Path, rel: str, field: str) -> Path:
+    """``root / rel`` for a location ``session.json`` names: neither ``..`` nor a link may leave ``root``."""
+    if not Path(os.path.normpath(root / rel)).is_relative_to(os.path.normpath(root)):
+        raise InputError(root / "session.json", f"files.{field}", f"path {rel!r} escapes the session folder")
+    return contained(root, root / rel)
+
+
 def read_manifest(root: Path) -> tuple[SessionManifest, SessionFiles]:
-    path = root / "session.json"
+    path = contained(root, root / "session.json")
     if not path.is_file():
         raise InputError(path, "<file>", "missing")
     try:
