@@ -53,6 +53,8 @@ def _runner(runner: str, address: str | None, workers: int | None):
 
     if runner not in ("thread", "dask"):
         raise InputError("<command line>", "--runner", f"expected thread or dask, got {runner!r}")
+    if workers is not None and workers < 1:
+        raise InputError("<command line>", "--workers", f"expected at least 1, got {workers}")
     return task_runner(runner, address, workers)
 
 
@@ -469,8 +471,9 @@ def data_diff(
     """Episodes added, removed and changed between two versions."""
     with user_errors(ValueError):
         from storage import diff_versions
+        from storage.read import DatasetRef
 
-        d = diff_versions(uri, int(a) if a.isdigit() else a, int(b) if b.isdigit() else b)
+        d = diff_versions(uri, DatasetRef.parse(f"{uri}@{a}").version, DatasetRef.parse(f"{uri}@{b}").version)
         for eid in d.added:
             typer.echo(f"+ {eid}")
         for eid in d.removed:
@@ -501,8 +504,9 @@ def data_restore(
     """Make an older version the latest again (a new commit; nothing is deleted)."""
     with user_errors(ValueError):
         from storage import restore_version
+        from storage.read import DatasetRef
 
-        new = restore_version(uri, int(version) if version.isdigit() else version)
+        new = restore_version(uri, DatasetRef.parse(f"{uri}@{version}").version)
     typer.echo(f"{uri}@{new}")
 
 

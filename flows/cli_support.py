@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import re
 import sys
+import warnings
 from collections.abc import Iterator
 from typing import Any, NoReturn
 
@@ -41,14 +42,23 @@ def user_errors(*also: type[Exception]) -> Iterator[None]:
     """Bad input (InputError, FileNotFoundError, and ``also``) → one line on stderr, exit 2; a missing
     optional part → one line, exit 3; another writer holding the dataset → one line, exit 4. Flag
     values that a command's parameter model refuses (pydantic's ValidationError) are bad input too,
-    named by their flag."""
+    named by their flag. Warnings raised meanwhile (e.g. a cached result computed again) are printed
+    after the block, one line each, unless it failed: then the error line is the only line."""
     from pydantic import ValidationError
 
+    with warnings.catch_warnings(record=True) as caught, _one_line_errors(ValidationError, also):
+        yield
+    for w in caught:
+        print(f"warning: {' '.join(str(w.message).split())}", file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def _one_line_errors(validation: type[Exception], also: tuple[type[Exception], ...]) -> Iterator[None]:
     try:
         yield
     except (InputError, FileNotFoundError, *also) as err:
         fail(input_error_line(err), EXIT_INPUT)
-    except ValidationError as err:
+    except validation as err:
         fail(str(flag_error(err)), EXIT_INPUT)
     except UnavailableError as err:
         fail(str(err), EXIT_UNAVAILABLE)

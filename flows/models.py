@@ -7,6 +7,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.bounds import MAX_IMAGE_PX, MAX_POINTS, MAX_VOXEL_M
 from schemas.policy import TrainConfig
 
 DEFAULT_WORK_DIR = Path("runs/example")
@@ -27,8 +28,8 @@ class CollectParams(_Params):
     out: str = Field(min_length=1, description="dataset URI: a folder or s3://bucket/prefix")
     calibration: Path | None = Field(default=None, description="overrides each session's calibration.yaml")
     tag: str | None = None
-    points: int = Field(default=4096, gt=0)
-    voxel_m: float = Field(default=0.004, ge=0)
+    points: int = Field(default=4096, gt=0, le=MAX_POINTS)
+    voxel_m: float = Field(default=0.004, ge=0, le=MAX_VOXEL_M, allow_inf_nan=False)
     emit_events: bool = Field(default=True, description="emit umigen.session.collected per session")
 
 
@@ -120,8 +121,8 @@ class SimCollectParams(_Params):
     n: int = Field(ge=1)
     out: str = Field(min_length=1)
     seed: int = 0
-    points: int = Field(default=1024, gt=0)
-    camera_size: int = Field(default=84, ge=8)
+    points: int = Field(default=1024, gt=0, le=MAX_POINTS)
+    camera_size: int = Field(default=84, ge=8, le=MAX_IMAGE_PX)
     tag: str | None = None
 
 

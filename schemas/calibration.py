@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from schemas.bounds import check_depth_range
 from schemas.transform import Transform
 
 DEFAULT_DEPTH_RANGE_M = (0.1, 2.0)
@@ -33,9 +34,7 @@ class Calibration(BaseModel):
 
     @model_validator(mode="after")
     def _range(self) -> Calibration:
-        near, far = self.depth_range_m
-        if not (0.0 <= near < far):
-            raise ValueError(f"depth_range_m must satisfy 0 <= near < far, got {list(self.depth_range_m)}")
+        check_depth_range(*self.depth_range_m)
         return self
 
     def to_yaml_dict(self) -> dict:

@@ -5,18 +5,20 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.bounds import MAX_FOCAL_PX, MAX_IMAGE_PX
+
 
 class Intrinsics(BaseModel):
     """A pinhole camera: image size and the projection ``u = fx x/z + cx``, ``v = fy y/z + cy``."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    width: int = Field(gt=0)
-    height: int = Field(gt=0)
-    fx: float = Field(gt=0, allow_inf_nan=False)
-    fy: float = Field(gt=0, allow_inf_nan=False)
-    cx: float = Field(allow_inf_nan=False)
-    cy: float = Field(allow_inf_nan=False)
+    width: int = Field(gt=0, le=MAX_IMAGE_PX)
+    height: int = Field(gt=0, le=MAX_IMAGE_PX)
+    fx: float = Field(gt=0, le=MAX_FOCAL_PX, allow_inf_nan=False)
+    fy: float = Field(gt=0, le=MAX_FOCAL_PX, allow_inf_nan=False)
+    cx: float = Field(ge=-MAX_IMAGE_PX, le=2 * MAX_IMAGE_PX, allow_inf_nan=False)
+    cy: float = Field(ge=-MAX_IMAGE_PX, le=2 * MAX_IMAGE_PX, allow_inf_nan=False)
 
     def K(self) -> np.ndarray:
         """The (3, 3) float64 camera matrix."""

@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Literal
+import math
+from collections.abc import Iterator
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from schemas.bounds import (
+    MAX_MAGNITUDE,
+    MAX_POINTS,
+    MAX_SPACING_M,
+    MAX_TRANSLATION_M,
+    MAX_VOXEL_M,
+    check_depth_range,
+)
 from schemas.calibration import DEFAULT_DEPTH_RANGE_M
 from schemas.camera import Intrinsics
 from schemas.transform import Transform
@@ -131,7 +141,7 @@ class PerturbationSpec(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     count: Literal[1, 9] = 1
-    spacing_m: float = Field(default=0.015, gt=0)
+    spacing_m: float = Field(default=0.015, gt=0, le=MAX_SPACING_M, allow_inf_nan=False)
     objects: list[str] | None = Field(
         default=None, description="objects the grid moves (default: the manipulated ones)"
     )
@@ -201,7 +211,18 @@ class VaoSpec(BaseModel):
         default="exact",
         description="'voxel': thin each source frame once on a voxel grid shared by every variant, then FPS",
     )
-    voxel_m: float = Field(default=0.004, gt=0, description="voxel size of the 'voxel' sampler")
+    voxel_m: float = Field(
+        default=0.004,
+        gt=0,
+        le=MAX_VOXEL_M,
+        allow_inf_nan=False,
+        description="voxel size of the 'voxel' sampler",
+    )
+
+    @model_validator(mode="after")
+    def _range(self) -> VaoSpec:
+        check_depth_range(*self.depth_range_m)
+        return self
 
 
 class AnnotationSource(BaseModel):
@@ -245,7 +266,7 @@ class GenerationSpec(BaseModel):
     placements: list[dict[str, Placement]] = Field(min_length=1)
     perturbations: PerturbationSpec = PerturbationSpec()
     replan: Literal["linear", "stepwise"] = "linear"
-    points: int = Field(default=1024, gt=0)
+    points: int = Field(default=1024, gt=0, le=MAX_POINTS)
     vao: VaoSpec = VaoSpec()
     seed: int = 0
 
@@ -260,6 +281,15 @@ class GenerationSpec(BaseModel):
                         "or {at: [x, y(, z(, yaw_rad))]}"
                     )
         return value
+
+    @model_validator(mode="after")
+    def _finite(self) -> GenerationSpec:
+        """Every number finite and of a sane size; placements within ``MAX_TRANSLATION_M``."""
+        for path, value in _numbers(self.model_dump()):
+            limit = MAX_TRANSLATION_M if path.startswith("placements.") else MAX_MAGNITUDE
+            if not math.isfinite(value) or abs(value) > limit:
+                raise ValueError(f"{path}: {value} is not a finite number within ±{limit:g}")
+        return self
 
     @model_validator(mode="after")
     def _names(self) -> GenerationSpec:
@@ -303,3 +333,15 @@ class GenerationSpec(BaseModel):
         ):
             raise ValueError("gripper_box_cam must be [[x0,y0,z0],[x1,y1,z1]]")
         return self
+
+
+def _numbers(value: Any, path: str = "") -> Iterator[tuple[str, float]]:
+    """(dotted path, value) of every float in a dumped model."""
+    if isinstance(value, float):
+        yield path, value
+    elif isinstance(value, dict):
+        for key, item in value.items():
+            yield from _numbers(item, f"{path}.{key}" if path else str(key))
+    elif isinstance(value, list | tuple):
+        for i, item in enumerate(value):
+            yield from _numbers(item, f"{path}.{i}" if path else str(i))

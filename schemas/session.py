@@ -6,6 +6,7 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.bounds import MAX_DEPTH_SCALE
 from schemas.camera import Intrinsics
 
 
@@ -18,5 +19,7 @@ class SessionManifest(BaseModel):
     created_at: datetime
     task: str = Field(min_length=1)
     intrinsics: Intrinsics
-    depth_scale: float = Field(gt=0, allow_inf_nan=False, description="metres per depth unit")
+    depth_scale: float = Field(
+        gt=0, le=MAX_DEPTH_SCALE, allow_inf_nan=False, description="metres per depth unit"
+    )
     notes: str | None = None

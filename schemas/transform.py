@@ -10,18 +10,22 @@ from typing import Annotated
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from schemas.bounds import check_translation
+
 ROTATION_TOLERANCE = 1e-6
 
 Row = Annotated[list[float], Field(min_length=4, max_length=4)]
 
 
 def check_rigid(matrix: np.ndarray, tol: float = ROTATION_TOLERANCE) -> np.ndarray:
-    """Return ``matrix`` as a (4, 4) float64 array, or raise ValueError saying why it is not in SE(3)."""
+    """Return ``matrix`` as a (4, 4) float64 array, or raise ValueError saying why it is not in SE(3)
+    (or its translation is past ``schemas.bounds.MAX_TRANSLATION_M``)."""
     m = np.asarray(matrix, dtype=np.float64)
     if m.shape != (4, 4):
         raise ValueError(f"must be 4x4, got shape {m.shape}")
     if not np.all(np.isfinite(m)):
         raise ValueError("holds NaN or infinite values")
+    check_translation(m[:3, 3], "translation")
     if not np.allclose(m[3], [0.0, 0.0, 0.0, 1.0], atol=tol):
         raise ValueError(f"last row must be [0, 0, 0, 1], got {m[3].tolist()}")
     r = m[:3, :3]

@@ -7,7 +7,10 @@ Object-store credentials and endpoints come from the environment (``AWS_ACCESS_K
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
+
+from schemas.errors import InputError
 
 FRAMES = "frames.lance"
 EPISODES = "episodes.lance"
@@ -21,6 +24,25 @@ def absolute(uri: str) -> str:
     """A local dataset path made absolute (a flow or deployment may run from another folder); an
     object-store URI as given."""
     return uri if "://" in uri else str(Path(uri).resolve())
+
+
+def check_reachable(uri: str, field: str = "--out") -> None:
+    """InputError unless the object store of ``uri`` can be reached: a scheme Lance knows, a bucket
+    that exists (a local path passes). Asked before any work, so that a run does not find out only
+    when it commits."""
+    if not is_remote(uri):
+        return
+    import lance
+
+    try:
+        lance.dataset(table_uri(uri, FRAMES), storage_options=storage_options(uri))
+    except (ValueError, OSError) as err:
+        text = str(err)
+        if "was not found" in text:
+            return  # the store answers: no dataset there yet
+        code = re.search(r"<Code>(\w+)</Code>", text)
+        reason = code.group(1) if code else text.splitlines()[0]
+        raise InputError(uri, field, f"cannot reach the object store: {reason}") from None
 
 
 def table_uri(uri: str, table: str) -> str:

@@ -81,14 +81,22 @@ def check_cron(cron: str) -> None:
 
 def check_dataset_uri(uri: str, field: str = "--out") -> None:
     """An output URI that names a local path (plain or ``file://``) must not be, or lie under, an
-    existing regular file."""
+    existing regular file, nor be a new dataset whose name holds ``@``; an object-store URI must be
+    reachable (a known scheme, an existing bucket)."""
+    from storage.location import check_reachable
+
     if "://" in uri and not uri.startswith("file://"):
+        check_reachable(uri, field)
         return
     path = Path(uri.removeprefix("file://"))
     for part in (path, *path.parents):
         if part.is_file():
             where = "is a file" if part == path else f"lies under the file {part}"
             raise InputError(uri, field, f"{where}, expected a dataset folder")
+    if "@" in path.name and not path.exists():
+        raise InputError(
+            uri, field, f"'@' in a new dataset's name: {uri}@NAME would read version or tag NAME"
+        )
 
 
 def check_tag_free(uri: str, tag: str | None) -> None:

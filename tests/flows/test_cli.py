@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
+from PIL import Image
 from typer.testing import CliRunner
 
 from flows.cli import _names, app
@@ -26,7 +30,7 @@ VERBS = [
     ["pipeline"],
     ["serve"],
     ["sim", "collect"],
-    *[["data", v] for v in ("versions", "tags", "show", "diff", "export", "restore")],
+    *[["data", v] for v in ("versions", "tags", "show", "diff", "export", "restore", "check")],
 ]
 
 
@@ -87,8 +91,67 @@ def inputs(tmp_path_factory):
     no_gripper = {**data, "source": {"uri": str(root / "blind"), "format": "lance"}}
     no_gripper["vao"] = {"enabled": False, "camera": {"mount": "wrist"}}
     (root / "no-gripper.yaml").write_text(yaml.safe_dump(no_gripper))
+    return {
+        "root": root,
+        "session": session,
+        "no_cal": no_cal,
+        "bad": bad,
+        "missing_zarr": missing_zarr,
+        **bad_inputs(root, session, data),
+    }
 
-    return {"root": root, "session": session, "no_cal": no_cal, "bad": bad, "missing_zarr": missing_zarr}
+
+def bad_inputs(root: Path, session: Path, spec: dict) -> dict[str, Path]:
+    """Inputs out of bounds (#14): huge or NaN values, reversed ranges, a repeated YAML key, a negative
+    gripper width, a PNG declaring a huge image, a zarr whose array needs the pickle codec."""
+    out = {}
+    cal = yaml.safe_load((session / "calibration.yaml").read_text())
+    cal["T_base_odom"][0][3] = 1e300
+    out["huge_cal"] = root / "huge-calibration.yaml"
+    out["huge_cal"].write_text(yaml.safe_dump(cal))
+    for name, change in {
+        "reversed": {"vao": {"enabled": False, "depth_range_m": [2.0, 0.1]}},
+        "nan": {"placements": [{"cube": [float("nan"), 0.0, 0.0]}]},
+        "spacing": {"perturbations": {"count": 9, "spacing_m": float("inf")}},
+    }.items():
+        out[f"spec_{name}"] = root / f"spec-{name}.yaml"
+        out[f"spec_{name}"].write_text(yaml.safe_dump({**spec, **change}))
+    out["spec_twice"] = root / "spec-twice.yaml"
+    out["spec_twice"].write_text(yaml.safe_dump(spec) + "points: 128\n")
+    out["gripper"] = _session_copy(session, root / "gripper")
+    rows = (out["gripper"] / "gripper.csv").read_text().splitlines()
+    rows[3] = rows[3].split(",")[0] + ",-5"
+    (out["gripper"] / "gripper.csv").write_text("\n".join(rows) + "\n")
+    out["bomb"] = _session_copy(session, root / "bomb")
+    Image.new("1", (30000, 30000)).save(out["bomb"] / "depth" / "000001.png")
+    out["pickle_zarr"] = root / "pickle.yaml"
+    out["pickle_zarr"].write_text(
+        yaml.safe_dump({**spec, "source": {"uri": str(pickle_zarr(root / "p.zarr")), "format": "dp3-zarr"}})
+    )
+    return out
+
+
+def _session_copy(session: Path, to: Path) -> Path:
+    shutil.copytree(session, to)
+    return to
+
+
+def pickle_zarr(path: Path) -> Path:
+    """A DP3 zarr whose ``data/action`` is an object array only the pickle codec would decode."""
+    import numcodecs
+    import zarr
+
+    root = zarr.open_group(str(path), mode="w", zarr_format=2)
+    root.require_group("data")["point_cloud"] = np.zeros((4, 8, 6), np.float32)
+    root["data"]["state"] = np.zeros((4, 3), np.float32)
+    root.require_group("meta")["episode_ends"] = np.array([4], np.int64)
+    action = path / "data" / "action"
+    action.mkdir()
+    meta = {"zarr_format": 2, "shape": [4], "chunks": [4], "dtype": "|O", "compressor": None}
+    meta |= {"fill_value": 0, "filters": [{"id": "pickle", "protocol": 5}], "order": "C"}
+    (action / ".zarray").write_text(json.dumps(meta))
+    (action / "0").write_bytes(numcodecs.Pickle().encode(np.array([1, 2, 3, 4], dtype=object)))
+    return path
 
 
 BAD = {
@@ -125,7 +188,7 @@ BAD = {
         ["data", "export", "{root}/src", "{root}/x.zarr", "--episode", "zz"],
         "{root}/src: --episode: ",
     ),
-    "bad-ref": (["data", "show", "{root}/src@"], "{root}/src@: version: expected URI@<number|tag>"),
+    "bad-ref": (["data", "show", "{root}/src@"], "{root}/src@: version: expected URI@<number|tag|latest>"),
     "train-obs": (
         ["train", "--dataset", "{root}/src", "--out", "{out}", "--obs", "side"],
         "<command line>: --obs: expected one of wrist, front, got 'side'",
@@ -205,6 +268,62 @@ BAD = {
     "export-over-a-folder": (
         ["data", "export", "{root}/src", "{no_cal}"],
         "{no_cal}: <out>: exists and is not a DP3 zarr",
+    ),
+    "export-missing-parent": (
+        ["data", "export", "{root}/src", "{root}/no/such/x.zarr"],
+        "{root}/no/such/x.zarr: <out>: its folder {root}/no/such does not exist",
+    ),
+    "unknown-scheme": (
+        ["ingest", "{session}", "--out", "ftp://host/ds"],
+        "ftp://host/ds: --out: cannot reach the object store: Invalid user input: No object store provider",
+    ),
+    "at-in-a-new-name": (
+        ["generate", "{root}/t.yaml", "--out", "{root}/my@data"],
+        "{root}/my@data: --out: '@' in a new dataset's name",
+    ),
+    "version-past-64-bits": (
+        ["data", "show", "{root}/src@18446744073709551616"],
+        "{root}/src@18446744073709551616: version: 18446744073709551616 is past the largest version",
+    ),
+    "diff-version-past-64-bits": (
+        ["data", "diff", "{root}/src", "1", "99999999999999999999"],
+        "{root}/src@99999999999999999999: version: 99999999999999999999 is past",
+    ),
+    "negative-workers": (
+        ["generate", "{root}/t.yaml", "--out", "{out}", "--workers", "-3"],
+        "<command line>: --workers: expected at least 1, got -3",
+    ),
+    "huge-calibration": (
+        ["ingest", "{session}", "--out", "{out}", "--calibration", "{huge_cal}"],
+        "{huge_cal}: T_base_odom.matrix: translation: 1e+300 is not a translation within ±1000 m",
+    ),
+    "spec-depth-range-reversed": (
+        ["generate", "{spec_reversed}", "--out", "{out}"],
+        "{spec_reversed}: vao: depth_range_m: [2.0, 0.1] must satisfy 0 <= near < far",
+    ),
+    "spec-nan-placement": (
+        ["generate", "{spec_nan}", "--out", "{out}"],
+        "{spec_nan}: placements.0.cube.0: nan is not a finite number",
+    ),
+    "spec-infinite-spacing": (
+        ["generate", "{spec_spacing}", "--out", "{out}"],
+        "{spec_spacing}: perturbations.spacing_m: Input should be a finite number",
+    ),
+    "spec-key-twice": (
+        ["generate", "{spec_twice}", "--out", "{out}"],
+        "{spec_twice}: <yaml>: key 'points' given twice (lines ",
+    ),
+    "negative-gripper-width": (
+        ["ingest", "{gripper}", "--out", "{out}"],
+        "{gripper}/gripper.csv: line 4.width_m: -5 is outside [0, 1]",
+    ),
+    "png-decompression-bomb": (
+        ["ingest", "{bomb}", "--out", "{out}"],
+        "{bomb}/depth/000001.png: depth: unreadable image (Image size (900000000 pixels) exceeds limit",
+    ),
+    "zarr-pickle-codec": (
+        ["generate", "{pickle_zarr}", "--out", "{out}"],
+        "{root}/p.zarr: data/action: unreadable array (",
     ),
 }
 

@@ -20,6 +20,7 @@ from collections.abc import Callable
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.bounds import MAX_POINTS, MAX_VOXEL_M
 from schemas.calibration import Calibration
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
@@ -34,8 +35,14 @@ class IngestOptions(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    points: int = Field(default=4096, gt=0, description="points per frame after sampling")
-    voxel_m: float = Field(default=0.004, ge=0, description="voxel size of the thinning before FPS")
+    points: int = Field(default=4096, gt=0, le=MAX_POINTS, description="points per frame after sampling")
+    voxel_m: float = Field(
+        default=0.004,
+        ge=0,
+        le=MAX_VOXEL_M,
+        allow_inf_nan=False,
+        description="voxel size of the thinning before FPS",
+    )
 
 
 @dataclasses.dataclass(frozen=True)

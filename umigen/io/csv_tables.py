@@ -7,22 +7,26 @@ from pathlib import Path
 
 import numpy as np
 
+from schemas.bounds import MAX_TRANSLATION_M
 from schemas.errors import InputError
 
 POSE_COLUMNS = ("timestamp_s", "tx", "ty", "tz", "qx", "qy", "qz", "qw")
 QUATERNION_NORM_TOLERANCE = 1e-3
+POSE_LIMITS = {c: (-MAX_TRANSLATION_M, MAX_TRANSLATION_M) for c in ("tx", "ty", "tz")}
+Limits = dict[str, tuple[float, float]]
 
 
-def read_numeric_csv(path: Path, columns: tuple[str, ...]) -> np.ndarray:
+def read_numeric_csv(path: Path, columns: tuple[str, ...], limits: Limits | None = None) -> np.ndarray:
     """Rows of ``path`` as a (R, len(columns)) float64 array; the header must be exactly ``columns``.
 
-    Every value must parse as a finite number; a column named ``timestamp_s`` must be strictly
-    increasing. Blank rows are skipped. Errors name the file, the line (as in the file) and the column.
+    Every value must parse as a finite number, within ``limits[column]`` (``[low, high]``) if given;
+    a column named ``timestamp_s`` must be strictly increasing. Blank rows are skipped. Errors name the
+    file, the line (as in the file) and the column.
     """
-    return _read_numeric_csv(path, columns)[0]
+    return _read_numeric_csv(path, columns, limits or {})[0]
 
 
-def _read_numeric_csv(path: Path, columns: tuple[str, ...]) -> tuple[np.ndarray, list[int]]:
+def _read_numeric_csv(path: Path, columns: tuple[str, ...], limits: Limits) -> tuple[np.ndarray, list[int]]:
     """``read_numeric_csv``'s array and the file line of each of its rows."""
     if not path.is_file():
         raise InputError(path, "<file>", "missing")
@@ -45,6 +49,9 @@ def _read_numeric_csv(path: Path, columns: tuple[str, ...]) -> tuple[np.ndarray,
                 raise InputError(path, f"line {line}.{columns[j]}", f"not a number: {cell!r}") from None
             if not np.isfinite(value):
                 raise InputError(path, f"line {line}.{columns[j]}", f"not finite: {cell!r}")
+            low, high = limits.get(columns[j], (-np.inf, np.inf))
+            if not low <= value <= high:
+                raise InputError(path, f"line {line}.{columns[j]}", f"{cell} is outside [{low:g}, {high:g}]")
             out[i, j] = value
     if "timestamp_s" in columns:
         bad = np.flatnonzero(np.diff(out[:, columns.index("timestamp_s")]) <= 0)
@@ -56,7 +63,7 @@ def _read_numeric_csv(path: Path, columns: tuple[str, ...]) -> tuple[np.ndarray,
 
 def read_pose_csv(path: Path) -> np.ndarray:
     """A ``poses.csv`` (``POSE_COLUMNS``) as (R, 8) float64; every quaternion must be unit norm."""
-    table, lines = _read_numeric_csv(path, POSE_COLUMNS)
+    table, lines = _read_numeric_csv(path, POSE_COLUMNS, POSE_LIMITS)
     norms = np.linalg.norm(table[:, 4:8], axis=1)
     bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE)
     if bad.size:

@@ -22,10 +22,18 @@ STATE_KEYS = ("state", "agent_pos")
 
 
 def _array(group: zarr.Group, key: str, path: Path) -> np.ndarray:
+    """A numeric array of the zarr (an object array, which only a pickle codec could decode, is refused
+    before any of its data is read)."""
     try:
-        return np.asarray(group[key][:])
+        array = group[key]
+        kind = np.dtype(array.dtype).kind
     except KeyError:
         raise InputError(path, key, "array missing") from None
+    except (ValueError, TypeError, AttributeError, zarr.errors.BaseZarrError) as err:
+        raise InputError(path, key, f"unreadable array ({err}): a DP3 zarr holds numbers only") from None
+    if kind not in "biuf":
+        raise InputError(path, key, f"holds {array.dtype}: a DP3 zarr holds numbers only")
+    return np.asarray(array[:])
 
 
 def read_dp3_zarr(
@@ -112,6 +120,8 @@ def write_dp3_zarr(path: Path | str, episodes: Sequence[Episode]) -> Path:
         raise ValueError("no episodes to export")
     if path.exists() and not _is_dp3_zarr(path):
         raise InputError(path, "<out>", "exists and is not a DP3 zarr: refusing to replace it")
+    if not path.parent.is_dir():
+        raise InputError(path, "<out>", f"its folder {path.parent} does not exist")
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     try:
         root = zarr.open_group(str(tmp / "z"), mode="w", zarr_format=2)

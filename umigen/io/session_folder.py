@@ -23,6 +23,7 @@ from PIL import Image, UnidentifiedImageError
 from pydantic import BaseModel, ConfigDict, ValidationError
 from scipy.spatial.transform import Rotation
 
+from schemas.bounds import MAX_GRIPPER_WIDTH_M
 from schemas.calibration import Calibration
 from schemas.errors import InputError
 from schemas.session import SessionManifest
@@ -90,17 +91,20 @@ def read_png(path: Path, field: str, dtype: type, manifest: SessionManifest) -> 
     """A PNG as an array of ``dtype`` whose size must match the manifest's intrinsics."""
     if not path.is_file():
         raise InputError(path, field, "image missing")
+    want = (manifest.intrinsics.height, manifest.intrinsics.width)
     try:
         with Image.open(path) as img:
+            if img.size != want[::-1]:  # before decoding a byte: a small file may declare a huge image
+                w, h = img.size
+                raise InputError(path, field, f"is {w}x{h}, the intrinsics say {want[1]}x{want[0]}")
             img.load()
             array = np.array(img)
-    except (OSError, UnidentifiedImageError, SyntaxError) as err:
+    except (OSError, UnidentifiedImageError, SyntaxError, Image.DecompressionBombError) as err:
         raise InputError(path, field, f"unreadable image ({err})") from None
     if dtype == np.uint16 and array.dtype in (np.int32, np.uint16) and array.ndim == 2:
         array = array.astype(np.uint16)
     elif dtype == np.uint8 and array.ndim == 3 and array.shape[2] == 4:
         array = array[..., :3]
-    want = (manifest.intrinsics.height, manifest.intrinsics.width)
     colour = dtype == np.uint8
     kind = " RGB" if colour else ""
     if (
@@ -185,7 +189,11 @@ def read_session(root: Path, calibration: Path | None = None) -> SessionRecordin
         raise InputError(frames_path, "frame", "frame numbers must be unique non-negative integers")
     stamps = frames[:, 1]
     pose_t, T_odom_tracker = _poses(_inside(root, files.poses, "poses"))
-    grip = read_numeric_csv(_inside(root, files.gripper, "gripper"), ("timestamp_s", "width_m"))
+    grip = read_numeric_csv(
+        _inside(root, files.gripper, "gripper"),
+        ("timestamp_s", "width_m"),
+        {"width_m": (0.0, MAX_GRIPPER_WIDTH_M)},
+    )
     cal_path = Path(calibration) if calibration else _inside(root, files.calibration, "calibration")
     cal = read_calibration(cal_path) if (calibration or cal_path.is_file()) else None
     rec = SessionRecording(

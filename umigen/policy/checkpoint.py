@@ -24,6 +24,7 @@ from pathlib import Path
 
 import torch
 from pydantic import ValidationError
+from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
@@ -55,9 +56,18 @@ def _save_tensors(tensors: dict[str, torch.Tensor], path: Path) -> None:
 
 
 def _load_tensors(path: Path) -> dict[str, torch.Tensor]:
+    """The tensors of a safetensors file; a corrupt file or a NaN or infinite weight is an InputError
+    (found here, at load, not at the first rollout step)."""
     if not path.is_file():
         raise InputError(path, "file", "missing")
-    return load_file(str(path))
+    try:
+        tensors = load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as err:
+        raise InputError(path, "file", f"not a readable safetensors file ({err})") from None
+    for key, value in tensors.items():
+        if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+            raise InputError(path, key, "holds NaN or infinite values")
+    return tensors
 
 
 def load_weights(module: nn.Module, path: Path) -> None:
@@ -165,8 +175,17 @@ def save_checkpoint(
 
 
 def last_checkpoint(out_dir: Path) -> Path | None:
-    last = out_dir / CHECKPOINTS_DIR / LAST_FILE
-    return out_dir / CHECKPOINTS_DIR / last.read_text().strip() if last.is_file() else None
+    """The checkpoint ``checkpoints/last`` names: a folder of ``checkpoints`` itself (a name that
+    leads anywhere else, by ``..``, an absolute path or a link, is an InputError)."""
+    root = out_dir / CHECKPOINTS_DIR
+    last = root / LAST_FILE
+    if not last.is_file():
+        return None
+    name = last.read_text().strip()
+    target = root / name
+    if Path(name).name != name or name in ("", ".", "..") or target.resolve().parent != root.resolve():
+        raise InputError(last, "checkpoint", f"names {name!r}, not a checkpoint folder of {root}")
+    return target
 
 
 def load_training_state(
