@@ -99,3 +99,14 @@ def test_a_policy_trains_from_a_dataset_on_s3(s3, tmp_path):
     config = tiny_train(f"{uri}@v1", tmp_path / "run", steps=2, checkpoint_every=2, log_every=1)
     checkpoint = train_policy.fn(config, "toy")
     assert checkpoint == final_checkpoint(config) and checkpoint.is_dir()
+
+
+def test_an_output_in_a_missing_bucket_is_refused_before_any_work(s3):
+    from schemas import InputError
+    from tasks.checks import check_dataset_uri
+
+    check_dataset_uri(f"{s3}/new-dataset")  # the bucket exists: a new dataset may go there
+    with pytest.raises(
+        InputError, match=r"s3://no-such-bucket/ds: --out: cannot reach the object store: NoSuchBucket"
+    ):
+        check_dataset_uri("s3://no-such-bucket/ds")
