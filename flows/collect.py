@@ -14,6 +14,7 @@ from prefect.runtime import flow_run
 from flows import artifacts
 from flows.events import emit_session_collected
 from flows.models import CollectParams, CollectResult
+from flows.runtime import claim_run
 from tasks.caching import bind, code_version, episode_hash, fingerprint, remembering_hashes
 from tasks.ingest import IngestOptions, ingest_session
 from tasks.materialise import commit_episodes
@@ -22,6 +23,7 @@ from tasks.materialise import commit_episodes
 @flow(name="collect", persist_result=False)
 def collect(params: CollectParams) -> CollectResult:
     """Ingest ``params.sessions`` and materialise their episodes into ``params.out``."""
+    claim_run()
     ingest_t = bind(ingest_session, params.results)
     options = IngestOptions(points=params.points, voxel_m=params.voxel_m)
     sessions = [s.resolve() for s in params.sessions]

@@ -18,6 +18,7 @@ from prefect.runtime import flow_run
 
 from flows import artifacts
 from flows.models import GenerateParams, GenerateResult
+from flows.runtime import claim_run
 from tasks.caching import bind, code_version, fingerprint
 from tasks.generate import JobPlan, annotate, generate_branch, inputs_fingerprint
 from tasks.materialise import commit_episodes
@@ -48,6 +49,7 @@ def lineage(plans: list[JobPlan]) -> dict[str, str]:
 @flow(name="generate", persist_result=False)
 def generate(params: GenerateParams) -> GenerateResult:
     """Generate every spec's fan-out and materialise it into ``params.out`` as one commit."""
+    claim_run()
     annotate_t, generate_t = bind(annotate, params.results), bind(generate_branch, params.results)
     specs = [s.resolve() for s in params.specs]
     plan_futures = [annotate_t.submit(s, inputs_fingerprint(s)) for s in specs]

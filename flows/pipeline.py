@@ -23,7 +23,7 @@ from flows.models import (
     PipelineResult,
     TrainEvalParams,
 )
-from flows.runtime import task_runner
+from flows.runtime import claim_run, task_runner
 from flows.train_eval import train_eval
 from storage.location import absolute
 from tasks.caching import bind
@@ -34,6 +34,7 @@ from tasks.specs import spec_for, write_spec
 
 @flow(name="pipeline", persist_result=False)
 def pipeline(params: PipelineParams) -> PipelineResult:
+    claim_run()
     work = params.work_dir.resolve()
     dataset, recorded = absolute(params.dataset), absolute(params.recorded_dataset)
     if params.sessions is None:

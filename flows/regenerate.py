@@ -8,12 +8,14 @@ from prefect import flow
 
 from flows.generate import generate
 from flows.models import GenerateParams, GenerateResult, RegenerateParams
+from flows.runtime import claim_run
 from tasks.caching import fingerprint, results_dir
 from tasks.specs import recorded_episodes, spec_for, write_spec
 
 
 @flow(name="regenerate", persist_result=False)
 def regenerate(params: RegenerateParams) -> GenerateResult:
+    claim_run()
     ids = recorded_episodes(params.recorded)
     if not ids:
         raise ValueError(f"{params.recorded}: episodes: no recorded episodes to generate from")

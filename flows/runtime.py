@@ -6,6 +6,14 @@ process importing Prefect's API. ``start_temporary_server`` starts that same ser
 command line) as the command's very first step, so its start-up overlaps the command's imports, input
 checks and job loading instead of following them; it stops when the command exits (or dies: the child
 gets SIGTERM when its parent does). With ``PREFECT_API_URL`` set, the configured server is used.
+
+A flow run killed with its process (SIGKILL, a lost machine) never reports its end and would show as
+RUNNING forever on a lasting server. Every flow of ours starts with ``claim_run``: it records which
+process runs it (``infrastructure_pid``, ``host:pid`` as Prefect's runner writes it) and marks Crashed
+the RUNNING flow runs recorded on this host whose process is gone.
+
+A local Dask cluster serves no dashboard: its scheduler's HTTP server (health checks only) listens
+on a free port of 127.0.0.1, never on :8787 (``dashboard_address=None`` alone still binds it there).
 """
 
 from __future__ import annotations
@@ -152,12 +160,62 @@ def task_runner(runner: str, address: str | None = None, workers: int | None = N
         if address:
             return DaskTaskRunner(address=address)
         n = workers or os.cpu_count() or 1
-        return DaskTaskRunner(
-            cluster_kwargs={
-                "n_workers": n,
-                "threads_per_worker": 1,
-                "processes": True,
-                "dashboard_address": None,
-            }
-        )
+        return DaskTaskRunner(cluster_kwargs=local_cluster_kwargs(n))
     raise ValueError(f"--runner: expected thread or dask, got {runner!r}")
+
+
+def local_cluster_kwargs(workers: int) -> dict[str, Any]:
+    """``LocalCluster`` options: ``workers`` single-threaded processes and no dashboard (module)."""
+    return {
+        "n_workers": workers,
+        "threads_per_worker": 1,
+        "processes": True,
+        "dashboard_address": "127.0.0.1:0",
+        "scheduler_kwargs": {"dashboard": False},
+    }
+
+
+CRASHED_MESSAGE = "its process ({pid} on {host}) ended without reporting: killed or lost"
+
+
+def claim_run() -> None:
+    """In a running flow: record its process on the flow run, then mark Crashed the RUNNING flow runs
+    of this host whose process is gone (module)."""
+    from prefect.client.orchestration import get_client
+    from prefect.runtime import flow_run
+
+    with get_client(sync_client=True) as client:
+        if flow_run.id:
+            run = client.read_flow_run(flow_run.id)
+            if not run.infrastructure_pid:  # a runner that started it recorded its own already
+                client.update_flow_run(run.id, infrastructure_pid=f"{socket.gethostname()}:{os.getpid()}")
+        reconcile_crashed(client)
+
+
+def reconcile_crashed(client: Any) -> list[str]:
+    """Mark Crashed every RUNNING flow run recorded on this host whose process is gone; returns their
+    ids."""
+    from prefect.client.schemas.filters import FlowRunFilter, FlowRunFilterState, FlowRunFilterStateType
+    from prefect.client.schemas.objects import StateType
+    from prefect.states import Crashed
+
+    running = FlowRunFilter(state=FlowRunFilterState(type=FlowRunFilterStateType(any_=[StateType.RUNNING])))
+    host, crashed = socket.gethostname(), []
+    for run in client.read_flow_runs(flow_run_filter=running):
+        where, _, pid = (run.infrastructure_pid or "").rpartition(":")
+        if where == host and pid.isdigit() and not _alive(int(pid)):
+            client.set_flow_run_state(
+                run.id, Crashed(message=CRASHED_MESSAGE.format(pid=pid, host=host)), force=True
+            )
+            crashed.append(str(run.id))
+    return crashed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -7,6 +7,7 @@ from prefect.runtime import flow_run
 
 from flows import artifacts
 from flows.models import CollectResult, SimCollectParams
+from flows.runtime import claim_run
 from tasks.caching import bind, code_version
 from tasks.materialise import commit_episodes
 from tasks.sim import collect_expert
@@ -14,6 +15,7 @@ from tasks.sim import collect_expert
 
 @flow(name="sim-collect", persist_result=False)
 def sim_collect(params: SimCollectParams) -> CollectResult:
+    claim_run()
     episodes = bind(collect_expert, params.results)(
         params.task, params.robot, params.n, params.seed, params.points, params.camera_size
     )

@@ -6,6 +6,7 @@ from prefect import flow
 
 from flows import artifacts
 from flows.models import TrainEvalParams, TrainEvalResult
+from flows.runtime import claim_run
 from tasks.caching import bind
 from tasks.policy import dataset_fingerprint, evaluate_policy, train_policy
 
@@ -13,6 +14,7 @@ from tasks.policy import dataset_fingerprint, evaluate_policy, train_policy
 @flow(name="train-eval", persist_result=False)
 def train_eval(params: TrainEvalParams) -> TrainEvalResult:
     """Train (``params.train``) and/or evaluate (``params.evaluate``) the trained or given checkpoint."""
+    claim_run()
     checkpoint = params.checkpoint
     if params.train is not None:
         cfg = params.train

@@ -1,8 +1,11 @@
 """A writer killed at the commit boundary (its frames committed, its episodes not), for ingest and
-generate: readers keep seeing the previous complete version, and the re-run completes the dataset."""
+generate: readers keep seeing the previous complete version, the re-run completes the dataset, and
+the killed run shows as Crashed once the next flow starts (not RUNNING forever)."""
 
 from __future__ import annotations
 
+import signal
+import socket
 import subprocess
 import sys
 
@@ -37,16 +40,32 @@ main()
 """
 
 
-def killed_umigen(api: str, *args: str) -> subprocess.CompletedProcess:
-    """The ``umigen`` command in a new process, SIGKILLed right after its frames commit."""
-    return subprocess.run(
+def killed_umigen(api: str, *args: str) -> int:
+    """The ``umigen`` command in a new process, SIGKILLed right after its frames commit; its pid."""
+    proc = subprocess.Popen(
         [sys.executable, "-c", KILLED_AT_THE_BOUNDARY, *args],
         env=child_env(api),
         cwd=ROOT,
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=300,
     )
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == -signal.SIGKILL, stderr[-2000:]
+    return proc.pid
+
+
+def flow_run_state(pid: int) -> str:
+    """The state of the flow run that process ``pid`` of this host ran."""
+    from prefect.client.orchestration import get_client
+
+    with get_client(sync_client=True) as client:
+        (run,) = [
+            r
+            for r in client.read_flow_runs(limit=200)
+            if r.infrastructure_pid == f"{socket.gethostname()}:{pid}"
+        ]
+    return run.state.name
 
 
 def _complete_state(uri: str) -> tuple[int, dict[str, str]]:
@@ -61,13 +80,14 @@ def test_an_ingest_killed_at_the_commit_boundary(prefect_api, tmp_path):
     before = _complete_state(out)
     args = ["ingest", str(second), "--out", out, "--points", "256", "--results", str(tmp_path / "r")]
     killed = killed_umigen(prefect_api, *args)
-    assert killed.returncode == -9, killed.stderr[-2000:]
     assert _complete_state(out) == before  # what readers see: the previous complete version
     assert [v.complete for v in list_versions(out)] == [True, False]  # its frames were committed
     shown = CliRunner().invoke(app, ["data", "show", out])
     assert shown.stderr.startswith(f"warning: {out}: version 2 holds frames without their episodes")
+    assert flow_run_state(killed) == "Running"
     again = collect(CollectParams(sessions=[second], out=out, points=256, results=tmp_path / "r"))
     assert again.written == 1
+    assert flow_run_state(killed) == "Crashed"
     number, episodes = _complete_state(out)
     assert number == 3 and sorted(episodes) == sorted([*before[1], "umigen-example-seed0-demo1"])
     assert episodes == stored_hashes(out)
@@ -85,8 +105,7 @@ def test_a_generate_rewriting_episodes_killed_at_the_commit_boundary(prefect_api
     old = read_episodes(out, ["toy-toy-0-p000-q4"])[0]
     toy_spec(spec, str(tmp_path / "src"), placements=[{"cube": [-0.03, 0.02, 0.0]}])  # same ids
     args = ["generate", str(spec), "--out", out, "--results", str(tmp_path / "r")]
-    killed = killed_umigen(prefect_api, *args)
-    assert killed.returncode == -9, killed.stderr[-2000:]
+    killed_umigen(prefect_api, *args)
     assert _complete_state(out) == before
     np.testing.assert_array_equal(read_episodes(out, ["toy-toy-0-p000-q4"])[0].point_cloud, old.point_cloud)
     again = generate(GenerateParams(specs=[spec], out=out, results=tmp_path / "r"))

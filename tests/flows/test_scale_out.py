@@ -110,3 +110,20 @@ def test_an_output_in_a_missing_bucket_is_refused_before_any_work(s3):
         InputError, match=r"s3://no-such-bucket/ds: --out: cannot reach the object store: NoSuchBucket"
     ):
         check_dataset_uri("s3://no-such-bucket/ds")
+
+
+def test_a_local_dask_cluster_opens_no_dashboard_port():
+    """Its scheduler's HTTP server (health checks only, no dashboard) takes a free port of 127.0.0.1,
+    not :8787 (which ``dashboard_address=None`` alone still bound)."""
+    from urllib.error import HTTPError
+    from urllib.request import urlopen
+
+    from distributed import LocalCluster
+
+    runner = task_runner("dask", workers=1)
+    with LocalCluster(**runner.cluster_kwargs) as cluster:
+        port = cluster.scheduler.http_server.port
+        assert port != 8787
+        assert urlopen(f"http://127.0.0.1:{port}/health").status == 200
+        with pytest.raises(HTTPError, match="404"):
+            urlopen(f"http://127.0.0.1:{port}/status")  # no dashboard page
