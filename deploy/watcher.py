@@ -59,7 +59,9 @@ class Inbox:
         return folder.resolve().is_relative_to(self.root.resolve())
 
     def refusal(self, folder: Path) -> InputError:
-        return InputError(folder, "<folder>", f"a link to {folder.resolve()}, outside the inbox: not ingested")
+        return InputError(
+            folder, "<folder>", f"a link to {folder.resolve()}, outside the inbox: not ingested"
+        )
 
     def mark(self, folder: Path, digest: str) -> None:
         self.done[folder.name] = digest

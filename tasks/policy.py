@@ -17,7 +17,7 @@ from pydantic import ValidationError
 from schemas import InputError
 from schemas.policy import Camera, EvalReport, Frame, OptimizerConfig, Preset, TrainConfig
 from storage.location import storage_options
-from storage.read import DatasetRef, open_episodes
+from storage.read import DatasetRef, open_episodes, open_version
 from tasks.caching import cached, fingerprint
 from tasks.optional import require
 from umigen.policy.factory import POLICIES
@@ -72,11 +72,21 @@ def _trained(inputs: dict[str, Any]) -> bool:
     return final_checkpoint(inputs["config"]).is_dir()
 
 
+def pinned(dataset: str) -> str:
+    """``URI@<number>`` of the version ``dataset`` reads: ``URI`` and ``URI@latest`` become the latest
+    complete version (the policy's reader opens the frames table by itself, and would read the newest
+    frames even without their episodes); a number or tag is kept."""
+    ref = DatasetRef.parse(dataset)
+    return dataset if ref.version is not None else f"{ref.uri}@{open_version(ref).number}"
+
+
 @task(name="train", **cached(holds=_trained))
 def train_policy(config: TrainConfig, data: str) -> Path:
-    """Train per ``config`` (``data``: ``dataset_fingerprint(config.dataset)``, for the key), reading
-    an object-store dataset with storage's options; returns the final checkpoint folder."""
+    """Train per ``config`` (``data``: ``dataset_fingerprint(config.dataset)``, for the key) on the
+    version it names (``pinned``), reading an object-store dataset with storage's options; returns the
+    final checkpoint folder."""
     train = require("umigen.policy", "train", "policy")
+    config = config.model_copy(update={"dataset": pinned(config.dataset)})
     return Path(train(config, storage_options(DatasetRef.parse(config.dataset).uri)))
 
 

@@ -122,6 +122,11 @@ def bad_inputs(root: Path, session: Path, spec: dict) -> dict[str, Path]:
     rows = (out["gripper"] / "gripper.csv").read_text().splitlines()
     rows[3] = rows[3].split(",")[0] + ",-5"
     (out["gripper"] / "gripper.csv").write_text("\n".join(rows) + "\n")
+    out["pose"] = _session_copy(session, root / "pose")
+    rows = (out["pose"] / "poses.csv").read_text().splitlines()
+    cells = rows[1].split(",")
+    rows[1] = ",".join([cells[0], "1e300", *cells[2:]])
+    (out["pose"] / "poses.csv").write_text("\n".join(rows) + "\n")
     out["bomb"] = _session_copy(session, root / "bomb")
     Image.new("1", (30000, 30000)).save(out["bomb"] / "depth" / "000001.png")
     out["pickle_zarr"] = root / "pickle.yaml"
@@ -316,6 +321,10 @@ BAD = {
     "negative-gripper-width": (
         ["ingest", "{gripper}", "--out", "{out}"],
         "{gripper}/gripper.csv: line 4.width_m: -5 is outside [0, 1]",
+    ),
+    "huge-pose": (
+        ["ingest", "{pose}", "--out", "{out}"],
+        "{pose}/poses.csv: line 2.tx: 1e300 is outside [-1000, 1000]",
     ),
     "png-decompression-bomb": (
         ["ingest", "{bomb}", "--out", "{out}"],

@@ -75,3 +75,11 @@ def test_a_new_dataset_may_not_have_an_at_sign_in_its_name(tmp_path):
     materialise(inside, [make_episode("a")])
     assert DatasetRef.parse(inside) == DatasetRef(inside)
     assert read_episode(inside, "a").length == 5
+
+
+def test_training_reads_the_latest_complete_version(half_written):
+    """The policy's reader opens the frames table itself: the train task names the version for it."""
+    from tasks.policy import pinned
+
+    assert pinned(half_written) == pinned(f"{half_written}@latest") == f"{half_written}@1"
+    assert pinned(f"{half_written}@one") == f"{half_written}@one"

@@ -12,7 +12,9 @@ from schemas.errors import InputError
 
 POSE_COLUMNS = ("timestamp_s", "tx", "ty", "tz", "qx", "qy", "qz", "qw")
 QUATERNION_NORM_TOLERANCE = 1e-3
-POSE_LIMITS = {c: (-MAX_TRANSLATION_M, MAX_TRANSLATION_M) for c in ("tx", "ty", "tz")}
+POSE_LIMITS = {c: (-MAX_TRANSLATION_M, MAX_TRANSLATION_M) for c in ("tx", "ty", "tz")} | {
+    c: (-1.0 - QUATERNION_NORM_TOLERANCE, 1.0 + QUATERNION_NORM_TOLERANCE) for c in ("qx", "qy", "qz", "qw")
+}
 Limits = dict[str, tuple[float, float]]
 
 
