@@ -13,6 +13,7 @@ import json
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
@@ -163,7 +164,9 @@ def _extra(frames: pa.Table, name: str, N: int) -> np.ndarray | None:
 def episode_from_tables(meta_json: str, frames: pa.Table) -> Episode:
     """Rebuild an Episode from its ``meta_json`` and its frame rows (any order)."""
     meta = EpisodeMeta.model_validate_json(meta_json)
-    frames = frames.sort_by("frame")
+    order = frames["frame"]
+    if len(order) > 1 and not pc.all(pc.less(order[:-1], order[1:])).as_py():
+        frames = frames.sort_by("frame")
     T = frames.num_rows
     N = frames.schema.field("point_cloud").type.list_size // 6
     contract = {"episode_id", "frame", "point_count", "agent_pos", "action", "gripper", "timestamp_s"}

@@ -10,7 +10,7 @@ anything else is refused rather than guessed; (b) the task function's source (Pr
 (``tasks.imports``: lazy imports and modules named for ``require`` too), so changing the algorithm, a
 schema's default or a reader invalidates its cached results too.
 
-Results are data, never code: ``tasks.result_format`` (JSON and Arrow, checked by a digest) in
+Results are data, never code: ``tasks.result_format`` (JSON and Arrow, with a checksum) in
 ``<results>/results``, beside the small metadata record that Prefect looks cache keys up in, under
 ``<results>/keys``. ``<results>`` is ``$UMIGEN_RESULTS_DIR`` or ``~/.umigen/results``; a flow binds
 another with ``bind``. The key store checks a record before Prefect trusts it (``CacheKeys``): a

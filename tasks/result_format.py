@@ -1,22 +1,27 @@
-"""The format of cached task results: data only (JSON and Arrow IPC), checked by a digest on read.
+"""The format of cached task results: data only (JSON and Arrow IPC), with a checksum that is checked
+before a result is read.
 
 Nothing in a result file can make the reader run code: a result is a JSON document of plain values,
 our pydantic models and dataclasses (named by class, and only classes of UMIGen's own packages that
 are already imported: nothing is imported to read one), and episodes, each an Arrow table in the
 frames layout of DESIGN.md §6 (``storage.arrow_codec``) after the document. A file is::
 
-    MAGIC  sha256(body) (32 bytes)  body = u64 len(json) · json · (u64 len(arrow) · arrow)*
+    MAGIC · body · crc32(body) (4 bytes)      body = u64 len(json) · json · (u64 len(arrow) · arrow)*
 
-``loads`` refuses (``BadResultError``) a file whose digest, framing, JSON, Arrow data or types do not check,
-so a truncated, corrupted or planted file is never half read.
+``check`` verifies the checksum (the key store does, before Prefect reads a cached result:
+``tasks.caching.CacheKeys``); ``loads`` refuses (``BadResultError``) a file whose framing, JSON, Arrow
+data or types do not check, so a truncated, corrupted or planted file is never half read. The checksum
+finds truncation and corruption (as in zip and PNG files); what makes a planted file harmless is that
+the format holds nothing but data, so it needs no cryptographic digest (CRC-32 costs a third of
+SHA-256 on a 50 MB branch result here: ``bench/result_format.py``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import sys
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +32,7 @@ from schemas.episode import Episode
 from storage.arrow_codec import episode_from_tables, frames_table
 
 MAGIC = b"umigen-result/1\n"
-DIGEST = 32
+DIGEST = 4
 OURS = ("schemas", "storage", "tasks", "umigen", "flows")
 """Packages whose (already imported) models and dataclasses a result may hold."""
 META = b"umigen.meta_json"
@@ -38,30 +43,48 @@ class BadResultError(ValueError):
 
 
 def dumps(value: Any) -> bytes:
-    """``value`` as a result file (see the module); TypeError for a value it cannot hold."""
-    tables: list[bytes] = []
+    """``value`` as a result file (see the module); TypeError for a value it cannot hold. The file is
+    written into one buffer of its final size (each array's bytes are copied once)."""
+    tables: list[pa.Table] = []
     doc = json.dumps({"value": _encode(value, tables)}, separators=(",", ":")).encode()
-    parts = [len(doc).to_bytes(8, "little"), doc]
-    for blob in tables:
-        parts += [len(blob).to_bytes(8, "little"), blob]
-    body = b"".join(parts)
-    return MAGIC + hashlib.sha256(body).digest() + body
+    sizes = [_ipc_size(t) for t in tables]
+    total = len(MAGIC) + 8 + len(doc) + sum(8 + n for n in sizes) + DIGEST
+    buffer = pa.allocate_buffer(total)
+    out = pa.FixedSizeBufferWriter(buffer)
+    out.write(MAGIC + len(doc).to_bytes(8, "little") + doc)
+    for table, size in zip(tables, sizes, strict=True):
+        out.write(size.to_bytes(8, "little"))
+        with pa.ipc.new_stream(out, table.schema) as writer:
+            writer.write_table(table)
+    view = memoryview(buffer)
+    out.write(zlib.crc32(view[len(MAGIC) : total - DIGEST]).to_bytes(DIGEST, "little"))
+    return buffer.to_pybytes()
 
 
-def check(blob: bytes) -> memoryview:
-    """The body of a result file whose digest matches; ``BadResultError`` otherwise."""
-    if not blob.startswith(MAGIC) or len(blob) < len(MAGIC) + DIGEST:
-        raise BadResultError("not a umigen result file")
+def _ipc_size(table: pa.Table) -> int:
+    counter = pa.MockOutputStream()
+    with pa.ipc.new_stream(counter, table.schema) as writer:
+        writer.write_table(table)
+    return counter.size()
+
+
+def _body(blob: bytes | memoryview) -> memoryview:
     view = memoryview(blob)
-    digest, body = view[len(MAGIC) : len(MAGIC) + DIGEST], view[len(MAGIC) + DIGEST :]
-    if hashlib.sha256(body).digest() != digest:
-        raise BadResultError("its digest does not match its content (truncated or corrupted)")
-    return body
+    if view[: len(MAGIC)] != MAGIC or len(view) < len(MAGIC) + DIGEST:
+        raise BadResultError("not a umigen result file")
+    return view[len(MAGIC) : len(view) - DIGEST]
+
+
+def check(blob: bytes | memoryview) -> None:
+    """``BadResultError`` unless ``blob`` is a result file whose checksum matches its content."""
+    body = _body(blob)
+    if zlib.crc32(body).to_bytes(DIGEST, "little") != memoryview(blob)[len(blob) - DIGEST :]:
+        raise BadResultError("its checksum does not match its content (truncated or corrupted)")
 
 
 def loads(blob: bytes) -> Any:
-    """The value of a result file (see the module); ``BadResultError`` if it does not check."""
-    chunks = _chunks(check(blob))
+    """The value of a result file (see the module); ``BadResultError`` if it does not parse."""
+    chunks = _chunks(_body(blob))
     try:
         doc = json.loads(bytes(chunks[0]))
         tables = [_table(c) for c in chunks[1:]]
@@ -106,16 +129,12 @@ def _class(name: str) -> type:
     return obj
 
 
-def _encode(value: Any, tables: list[bytes]) -> Any:
+def _encode(value: Any, tables: list[pa.Table]) -> Any:
     if value is None or isinstance(value, bool | int | float | str):
         return value
     if isinstance(value, Episode):
         table = frames_table(value)
-        table = table.replace_schema_metadata({META: value.meta.model_dump_json().encode()})
-        sink = pa.BufferOutputStream()
-        with pa.ipc.new_stream(sink, table.schema) as writer:
-            writer.write_table(table)
-        tables.append(sink.getvalue().to_pybytes())
+        tables.append(table.replace_schema_metadata({META: value.meta.model_dump_json().encode()}))
         return {"$episode": len(tables) - 1}
     if isinstance(value, BaseModel):
         return {"$model": _name(type(value)), "json": value.model_dump(mode="json")}

@@ -77,7 +77,7 @@ def test_a_truncated_result_is_computed_again_with_a_warning_and_heals(cached_ru
     for record in _records(results):
         result = results / "results" / record.name
         result.write_bytes(result.read_bytes()[: result.stat().st_size // 2])
-    with pytest.warns(CacheWarning, match="digest does not match its content"):
+    with pytest.warns(CacheWarning, match="checksum does not match its content"):
         again = _rerun(root, spec, results)
     assert again.cached_branches == 0
     assert _rerun(root, spec, results).cached_branches == again.branches

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 import subprocess
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +15,7 @@ import pytest
 from schemas import Intrinsics
 from tasks.caching import DataSerializer, code_digest, fingerprint
 from tasks.imports import PACKAGES, ROOT, closure, imported_names
-from tasks.result_format import MAGIC, BadResultError
+from tasks.result_format import MAGIC, BadResultError, check
 from tests.generation.synthetic import synthetic_episode
 
 MODEL = Intrinsics(width=4, height=3, fx=1.0, fy=1.0, cx=2.0, cy=1.5)
@@ -136,7 +136,7 @@ def test_results_are_data_that_round_trips_every_result_type():
     from tasks.result_format import MAGIC
 
     ep = synthetic_episode()
-    ep.extras["object_poses"] = np.arange(30 * 2 * 7, dtype=np.float64).reshape(30, 2, 7)
+    ep.extras["object_poses"] = np.arange(ep.length * 14, dtype=np.float64).reshape(ep.length, 2, 7)
     values = [
         [ep],
         MaterialiseResult(3, 4, 5, 6, 7, "tag"),
@@ -159,12 +159,17 @@ def _framed(doc: dict) -> bytes:
     """A result file holding the JSON document ``doc`` and a digest that matches it."""
     body = json.dumps({"value": doc}).encode()
     body = len(body).to_bytes(8, "little") + body
-    return MAGIC + hashlib.sha256(body).digest() + body
+    return MAGIC + body + zlib.crc32(body).to_bytes(4, "little")
 
 
 def test_a_result_that_does_not_check_is_refused_and_names_no_code_it_could_run():
-    with pytest.raises(BadResultError, match="digest does not match"):
-        DataSerializer().loads(DataSerializer().dumps(MODEL)[:-5])  # truncated
+    whole = DataSerializer().dumps([synthetic_episode()])
+    check(whole)
+    for truncated in (whole[:-5], whole[: len(whole) // 2]):
+        with pytest.raises(BadResultError, match="checksum does not match"):
+            check(truncated)
+        with pytest.raises(BadResultError):
+            DataSerializer().loads(truncated)
     assert DataSerializer().loads(_framed({"$path": "/x"})) == Path("/x")
     for name in ("os:system", "subprocess:Popen", "builtins:eval"):
         with pytest.raises(BadResultError, match=f"{name}: not a class of an imported UMIGen module"):
