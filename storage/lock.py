@@ -38,7 +38,8 @@ WRITER = "_writer.lance"
 KEY = "umigen.writer"
 LEASE_S = 120.0
 WAIT_S = 600.0
-POLL_S = 0.05
+POLL_S = (0.02, 1.0)
+"""First and longest wait between two looks at a held lease (doubling: few requests to a store)."""
 
 
 class DatasetBusyError(ConflictError):
@@ -159,7 +160,7 @@ class WriterLease:
         self._version = ds.version
 
     def _take(self) -> None:
-        deadline = time.monotonic() + self.wait_s
+        deadline, wait = time.monotonic() + self.wait_s, POLL_S[0]
         while True:
             ds = _open_or_create(self.uri)
             holder = _holder(ds)
@@ -171,14 +172,21 @@ class WriterLease:
             elif time.monotonic() > deadline:
                 raise DatasetBusyError(f"{self.dataset}: another writer ({holder}) holds it; try again later")
             else:
-                time.sleep(POLL_S)
+                time.sleep(wait)
+                wait = min(2 * wait, POLL_S[1])
 
     def _renew(self) -> None:
-        while not self._stop.wait(LEASE_S / 3):
-            with self._commit_lock:
-                try:
-                    self._set(Holder.me(self.token))
-                except CommitConflictError:
-                    ds = lance.dataset(self.uri, storage_options=storage_options(self.uri))
-                    self._lost = str(_holder(ds) or "another writer")
-                    return
+        while not self._stop.wait(LEASE_S / 3) and self.renew():
+            pass
+
+    def renew(self) -> bool:
+        """Push the expiry on; False (and ``check`` raises from now on) when another writer took the
+        lease meanwhile."""
+        with self._commit_lock:
+            try:
+                self._set(Holder.me(self.token))
+            except CommitConflictError:
+                ds = lance.dataset(self.uri, storage_options=storage_options(self.uri))
+                self._lost = str(_holder(ds) or "another writer")
+                return False
+        return True
