@@ -452,3 +452,21 @@ def test_sim_collect_train_and_eval_from_the_command_line(prefect_api, tmp_path)
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[:2] == ["| Task | Panda | UR5e |", "|---|---|---|"]
     assert r.stdout.splitlines()[2].startswith("| Lift | ") and r.stdout.count("/1") == 2
+
+
+def test_a_failing_command_prints_only_its_error_line_and_a_passing_one_its_warnings_one_line_each(capsys):
+    import warnings
+
+    import typer
+
+    from flows.cli_support import user_errors
+    from schemas import InputError
+
+    with pytest.raises(typer.Exit), user_errors():
+        np.float64(1e300) * np.float64(1e300)  # numpy's RuntimeWarning: overflow
+        warnings.warn("a warning\nover two lines", UserWarning, stacklevel=1)
+        raise InputError("calibration.yaml", "T_base_odom", "too far")
+    assert capsys.readouterr().err == "error: calibration.yaml: T_base_odom: too far\n"
+    with user_errors():
+        warnings.warn("a cached result was computed again\n(truncated)", UserWarning, stacklevel=1)
+    assert capsys.readouterr().err == "warning: a cached result was computed again (truncated)\n"
