@@ -93,4 +93,6 @@ def test_two_runs_of_one_spec_into_one_dataset_never_duplicate_a_frame(prefect_a
         one, other = sorted((r[trial] for r in runs), key=lambda r: -r.get("written", -1))
         assert one == {"written": episodes, "version": 2}, f"trial {trial}: {runs}"
         assert other == {"written": 0, "version": 2} or "\n" not in other.get("error", "\n"), runs
-        assert lance.dataset(f"{uri}/frames.lance").count_rows() == 2 * episodes * 30
+        lengths = lance.dataset(f"{uri}/episodes.lance").to_table(columns=["length"])["length"]
+        assert len(lengths) == 2 * episodes  # the first spec's and this one's, once each
+        assert lance.dataset(f"{uri}/frames.lance").count_rows() == sum(lengths.to_pylist())
