@@ -26,7 +26,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 data_app = typer.Typer(
-    help="Inspect and edit datasets: versions, tags, show, diff, export, restore.", no_args_is_help=True
+    help="Inspect and edit datasets: versions, tags, show, diff, export, restore, check.",
+    no_args_is_help=True,
 )
 sim_app = typer.Typer(help="Simulation: scripted-expert episodes.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
@@ -53,6 +54,8 @@ def _runner(runner: str, address: str | None, workers: int | None):
 
     if runner not in ("thread", "dask"):
         raise InputError("<command line>", "--runner", f"expected thread or dask, got {runner!r}")
+    if workers is not None and workers < 1:
+        raise InputError("<command line>", "--workers", f"expected at least 1, got {workers}")
     return task_runner(runner, address, workers)
 
 
@@ -96,6 +99,9 @@ def ingest(
             allow_unhealthy=allow_unhealthy,
             results=results,
         )
+        from tasks.ingest import warm_up
+
+        warm_up()
         session.ready()
         with Progress().shown():
             r = collect(params)
@@ -439,8 +445,9 @@ def data_versions(uri: Annotated[str, typer.Argument(help="dataset URI")]) -> No
         for v in list_versions(uri):
             tags = ",".join(v.tags) or "-"
             lineage = " ".join(f"{k}={val}" for k, val in sorted(v.lineage.items()) if k != "episodes")
+            state = "" if v.complete else "\tincomplete (frames without their episodes: never read)"
             typer.echo(
-                f"{v.version}\t{v.timestamp:%Y-%m-%d %H:%M:%S}\t{v.frame_rows} rows\t{tags}\t{lineage}"
+                f"{v.version}\t{v.timestamp:%Y-%m-%d %H:%M:%S}\t{v.frame_rows} rows\t{tags}\t{lineage}{state}"
             )
 
 
@@ -458,10 +465,17 @@ def data_tags(uri: Annotated[str, typer.Argument(help="dataset URI")]) -> None:
 def data_show(ref: Annotated[str, typer.Argument(help="URI, URI@<version> or URI@<tag>")]) -> None:
     """Show the episodes of a dataset version (id, length, generated, source, placement, perturbation)."""
     with user_errors(ValueError):
-        from storage.read import DatasetRef, open_episodes, open_frames
+        from storage.read import DatasetRef, open_version
 
         parsed = DatasetRef.parse(ref)
-        eps = open_episodes(parsed).to_table(
+        version = open_version(parsed)
+        if version.newer is not None:
+            typer.echo(
+                f"warning: {parsed.uri}: version {version.newer} holds frames without their episodes "
+                f"(a writer was killed or is still writing): showing version {version.number}",
+                err=True,
+            )
+        eps = version.episodes.to_table(
             columns=[
                 "episode_id",
                 "length",
@@ -471,7 +485,7 @@ def data_show(ref: Annotated[str, typer.Argument(help="URI, URI@<version> or URI
                 "perturbation_id",
             ]
         )
-        frames = open_frames(parsed)
+        frames = version.frames
         typer.echo(f"{parsed.uri}@{frames.version}: {eps.num_rows} episodes, {frames.count_rows()} frames")
         for row in eps.to_pylist():
             lineage = (
@@ -491,8 +505,9 @@ def data_diff(
     """Episodes added, removed and changed between two versions."""
     with user_errors(ValueError):
         from storage import diff_versions
+        from storage.read import DatasetRef
 
-        d = diff_versions(uri, int(a) if a.isdigit() else a, int(b) if b.isdigit() else b)
+        d = diff_versions(uri, DatasetRef.parse(f"{uri}@{a}").version, DatasetRef.parse(f"{uri}@{b}").version)
         for eid in d.added:
             typer.echo(f"+ {eid}")
         for eid in d.removed:
@@ -523,12 +538,35 @@ def data_restore(
     """Make an older version the latest again (a new commit; nothing is deleted)."""
     with user_errors(ValueError):
         from storage import restore_version
+        from storage.read import DatasetRef
 
-        new = restore_version(uri, int(version) if version.isdigit() else version)
+        new = restore_version(uri, DatasetRef.parse(f"{uri}@{version}").version)
     typer.echo(f"{uri}@{new}")
 
 
 field_cli.register(app)
+
+
+@data_app.command("check")
+def data_check(
+    uri: Annotated[str, typer.Argument(help="dataset URI")],
+    repair: Annotated[bool, typer.Option(help="fix what is found (holding the writer lease)")] = False,
+) -> None:
+    """Find duplicate (episode_id, frame) keys, episodes whose frames do not match their length and
+    frames committed without their episodes; with --repair, fix them. Exits 1 while any is left."""
+    with user_errors(ValueError):
+        from storage.check import check_dataset, repair_dataset
+
+        if repair:
+            done = repair_dataset(uri)
+            lines, left = done.lines(), bool(done.left)
+        else:
+            found = check_dataset(uri)
+            lines, left = found.lines() or [f"ok: version {found.latest}"], not found.ok
+    for line in lines:
+        typer.echo(line)
+    if left:
+        raise typer.Exit(1)
 
 
 def main() -> None:

@@ -18,15 +18,17 @@ from prefect.runtime import flow_run
 from flows import artifacts
 from flows.events import emit_session_collected
 from flows.models import CollectParams, CollectResult
+from flows.runtime import claim_run
 from tasks.caching import bind, code_version, episode_hash, fingerprint, remembering_hashes
 from tasks.health import check_session_health, refuse_unhealthy
-from tasks.ingest import INGEST_CODE, IngestOptions, calibration_sha256, ingest_session
+from tasks.ingest import IngestOptions, calibration_sha256, ingest_session
 from tasks.materialise import commit_episodes
 
 
 @flow(name="collect", persist_result=False)
 def collect(params: CollectParams) -> CollectResult:
     """Ingest ``params.sessions`` and materialise their episodes into ``params.out``."""
+    claim_run()
     ingest_t = bind(ingest_session, params.results)
     options = IngestOptions(points=params.points, voxel_m=params.voxel_m)
     sessions = [s.resolve() for s in params.sessions]
@@ -55,7 +57,7 @@ def collect(params: CollectParams) -> CollectResult:
             lineage={
                 "flow": "collect",
                 "sessions": json.dumps([s.name for s in sessions]),
-                "code_version": code_version(INGEST_CODE),
+                "code_version": code_version(ingest_session),
                 "calibrations": json.dumps(
                     {eid: calibration_sha256(s, calibration) for eid, s in zip(ids, sessions, strict=True)},
                     sort_keys=True,

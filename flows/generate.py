@@ -19,8 +19,9 @@ from prefect.runtime import flow_run
 
 from flows import artifacts
 from flows.models import GenerateParams, GenerateResult
+from flows.runtime import claim_run
 from tasks.caching import bind, code_version, fingerprint
-from tasks.generate import GENERATION_CODE, JobPlan, annotate, generate_branch, inputs_fingerprint
+from tasks.generate import JobPlan, annotate, generate_branch, inputs_fingerprint
 from tasks.materialise import commit_episodes
 from tasks.progress import report
 
@@ -30,7 +31,7 @@ def default_tag(plans: list[JobPlan]) -> str:
     when that already names another version: a tag names one version). Equal inputs and code give
     equal episodes, so a re-run's commit keeps the tag."""
     names = "+".join(dict.fromkeys(p.spec.name for p in plans))
-    inputs = fingerprint([(p.spec_hash, p.source_hashes) for p in plans], code_version(GENERATION_CODE))
+    inputs = fingerprint([(p.spec_hash, p.source_hashes) for p in plans], code_version(generate_branch))
     return f"{names}-{inputs[:8]}"
 
 
@@ -42,13 +43,14 @@ def lineage(plans: list[JobPlan]) -> dict[str, str]:
         "source_hashes": json.dumps(
             {sid: h for p in plans for sid, h in zip(p.source_ids, p.source_hashes, strict=True)}
         ),
-        "code_version": code_version(GENERATION_CODE),
+        "code_version": code_version(generate_branch),
     }
 
 
 @flow(name="generate", persist_result=False)
 def generate(params: GenerateParams) -> GenerateResult:
     """Generate every spec's fan-out and materialise it into ``params.out`` as one commit."""
+    claim_run()
     annotate_t, generate_t = bind(annotate, params.results), bind(generate_branch, params.results)
     specs = [s.resolve() for s in params.specs]
     plan_futures = [annotate_t.submit(s, inputs_fingerprint(s)) for s in specs]

@@ -8,6 +8,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.spatial.transform import Rotation
 
+from schemas.bounds import check_depth_range
 from schemas.transform import Transform
 
 DEFAULT_DEPTH_RANGE_M = (0.1, 2.0)
@@ -56,9 +57,7 @@ class Calibration(BaseModel):
 
     @model_validator(mode="after")
     def _range(self) -> Calibration:
-        near, far = self.depth_range_m
-        if not (0.0 <= near < far):
-            raise ValueError(f"depth_range_m must satisfy 0 <= near < far, got {list(self.depth_range_m)}")
+        check_depth_range(*self.depth_range_m)
         unknown = sorted(set(self.solves or {}) - set(TRANSFORMS))
         if unknown:
             raise ValueError(f"solves: unknown transform {unknown[0]!r}, expected one of {list(TRANSFORMS)}")

@@ -14,8 +14,6 @@ from umigen.health import check_session
 from umigen.io.session_folder import read_calibration, read_session
 from umigen.io.yaml_model import read_yaml_model
 
-HEALTH_CODE = ("umigen.health", "umigen.io.session_folder", "umigen.io.csv_tables", "umigen.geometry")
-
 
 def session_health(
     session: Path, calibration: Path | None = None, thresholds: Path | HealthThresholds | None = None
@@ -32,7 +30,7 @@ def session_health(
     return check_session(rec, cal, limits)
 
 
-@task(name="check-session", task_run_name="check-{session.name}", **cached(code=HEALTH_CODE))
+@task(name="check-session", task_run_name="check-{session.name}", **cached())
 def check_session_health(session: Path, calibration: Path | None = None) -> HealthReport:
     """``session_health`` as a cached task (a re-ingest of unchanged files reuses its report)."""
     return session_health(session, calibration)

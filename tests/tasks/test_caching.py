@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import json
+import shutil
 import subprocess
 import sys
+import zlib
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from schemas import Intrinsics
-from tasks.caching import RawPickle, code_digest, fingerprint
-from tests.flows.support import ROOT
+from tasks.caching import DataSerializer, code_digest, fingerprint
+from tasks.imports import PACKAGES, ROOT, closure, imported_names
+from tasks.result_format import MAGIC, BadResultError, check
 from tests.generation.synthetic import synthetic_episode
 
 MODEL = Intrinsics(width=4, height=3, fx=1.0, fy=1.0, cx=2.0, cy=1.5)
@@ -77,27 +82,103 @@ def test_keys_agree_across_processes():
     assert out.stdout.strip() == fingerprint(MODEL, synthetic_episode(), {"a": [1, 2.5, None]})
 
 
-def test_code_digest_follows_the_modules_sources(tmp_path, monkeypatch):
-    pkg = tmp_path / "fake_algo"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text("X = 1\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    first = code_digest(("fake_algo",))
-    (pkg / "__init__.py").write_text("X = 2\n")
-    code_digest.cache_clear()
-    assert code_digest(("fake_algo",)) != first
+@pytest.fixture
+def checkout(tmp_path):
+    """A copy of the project's packages (sources only) whose files a test may edit."""
+    for package in PACKAGES:
+        shutil.copytree(ROOT / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    return tmp_path
 
 
-def test_results_pickle_raw_and_round_trip_an_episode():
+def _edited(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new))
+
+
+def test_a_task_hashes_the_code_its_module_imports_followed_through_the_project():
+    ingest, generate = closure("tasks.ingest"), closure("tasks.generate")
+    assert {"schemas.calibration", "umigen.io.yaml_model", "umigen.calibration.apply"} <= set(ingest)
+    assert {"schemas.generation", "schemas.annotation", "umigen.io.dp3_zarr"} <= set(generate)
+    assert "umigen.policy.training" in closure("tasks.policy")  # named for require("umigen.policy", …)
+    assert "umigen.policy.dp3.modeling_dp3" in closure("tasks.policy")  # imported by a computed name
+    assert not any(m.startswith(("umigen.sim", "umigen.policy")) for m in ingest)
+
+
+@pytest.mark.parametrize(
+    ("module", "old", "new"),
+    [
+        (
+            "schemas/calibration.py",
+            "DEFAULT_DEPTH_RANGE_M = (0.1, 2.0)",
+            "DEFAULT_DEPTH_RANGE_M = (0.1, 2.5)",
+        ),
+        ("umigen/io/yaml_model.py", '"file") -> Model:', '"the file") -> Model:'),
+    ],
+)
+def test_editing_a_default_the_ingest_task_reads_invalidates_its_cached_results(checkout, module, old, new):
+    before = _ingest_code(checkout)
+    _edited(checkout / "umigen/sim/spec.py", '"""What', '"""Not read by ingest. What')
+    assert _ingest_code(checkout) == before  # code the ingest task never runs
+    _edited(checkout / module, old, new)
+    assert _ingest_code(checkout) != before
+
+
+def _ingest_code(checkout: Path) -> str:
+    """The ingest task's code digest in ``checkout`` as its files are now (a new process's view)."""
+    for memo in (closure, imported_names, code_digest):
+        memo.cache_clear()
+    return code_digest("tasks.ingest", checkout)
+
+
+def test_results_are_data_that_round_trips_every_result_type():
+    from storage.write import MaterialiseResult, content_hash
+    from tasks.result_format import MAGIC
+
     ep = synthetic_episode()
-    blob = RawPickle().dumps([ep])
-    assert blob[:1] == b"\x80"  # a pickle, not base64 text
-    back = RawPickle().loads(blob)[0]
-    np.testing.assert_array_equal(back.point_cloud, ep.point_cloud)
-    assert back.meta == ep.meta
+    ep.extras["object_poses"] = np.arange(ep.length * 14, dtype=np.float64).reshape(ep.length, 2, 7)
+    values = [
+        [ep],
+        MaterialiseResult(3, 4, 5, 6, 7, "tag"),
+        Path("/runs/ckpt"),
+        ["a", "b"],
+        MODEL,
+        {"k": (1, 2.5, None)},
+    ]
+    for value in values:
+        blob = DataSerializer().dumps(value)
+        assert blob.startswith(MAGIC) and b"\x80\x04\x95" not in blob[:64]  # no pickle frame
+        back = DataSerializer().loads(blob)
+        if value is values[0]:
+            assert content_hash(back[0]) == content_hash(ep)
+        else:
+            assert back == value
 
 
-def test_raw_pickle_is_found_by_name_when_prefect_reads_result_metadata():
+def _framed(doc: dict) -> bytes:
+    """A result file holding the JSON document ``doc`` and a digest that matches it."""
+    body = json.dumps({"value": doc}).encode()
+    body = len(body).to_bytes(8, "little") + body
+    return MAGIC + body + zlib.crc32(body).to_bytes(4, "little")
+
+
+def test_a_result_that_does_not_check_is_refused_and_names_no_code_it_could_run():
+    whole = DataSerializer().dumps([synthetic_episode()])
+    check(whole)
+    for truncated in (whole[:-5], whole[: len(whole) // 2]):
+        with pytest.raises(BadResultError, match="checksum does not match"):
+            check(truncated)
+        with pytest.raises(BadResultError):
+            DataSerializer().loads(truncated)
+    assert DataSerializer().loads(_framed({"$path": "/x"})) == Path("/x")
+    for name in ("os:system", "subprocess:Popen", "builtins:eval"):
+        with pytest.raises(BadResultError, match=f"{name}: not a class of an imported UMIGen module"):
+            DataSerializer().loads(_framed({"$dataclass": name, "fields": {"args": "touch pwned"}}))
+    with pytest.raises(BadResultError, match="not a model or dataclass"):
+        DataSerializer().loads(_framed({"$model": "tasks.caching:results_dir", "json": {}}))
+
+
+def test_the_data_serializer_is_found_by_name_when_prefect_reads_result_metadata():
     from prefect.serializers import Serializer
 
-    assert isinstance(Serializer(type="umigen-raw-pickle"), RawPickle)
+    assert isinstance(Serializer(type="umigen-data"), DataSerializer)

@@ -7,25 +7,32 @@ from pathlib import Path
 
 import numpy as np
 
+from schemas.bounds import MAX_TRANSLATION_M
 from schemas.errors import InputError
 
 POSE_COLUMNS = ("timestamp_s", "tx", "ty", "tz", "qx", "qy", "qz", "qw")
 QUATERNION_NORM_TOLERANCE = 1e-3
+POSE_LIMITS = {c: (-MAX_TRANSLATION_M, MAX_TRANSLATION_M) for c in ("tx", "ty", "tz")} | {
+    c: (-1.0 - QUATERNION_NORM_TOLERANCE, 1.0 + QUATERNION_NORM_TOLERANCE) for c in ("qx", "qy", "qz", "qw")
+}
+Limits = dict[str, tuple[float, float]]
 
 
-def read_numeric_csv(path: Path, columns: tuple[str, ...], cut_short: bool = False) -> np.ndarray:
+def read_numeric_csv(
+    path: Path, columns: tuple[str, ...], limits: Limits | None = None, cut_short: bool = False
+) -> np.ndarray:
     """Rows of ``path`` as a (R, len(columns)) float64 array; the header must be exactly ``columns``.
 
-    Every value must parse as a finite number; a column named ``timestamp_s`` must be strictly
-    increasing. Blank rows are skipped. Errors name the file, the line (as in the file) and the column.
-    ``cut_short``: the file's writer may have died mid-line, so a last line without its line end is left
-    out.
+    Every value must parse as a finite number, within ``limits[column]`` (``[low, high]``) if given;
+    a column named ``timestamp_s`` must be strictly increasing. Blank rows are skipped. Errors name the
+    file, the line (as in the file) and the column. ``cut_short``: the file's writer may have died
+    mid-line, so a last line without its line end is left out.
     """
-    return _read_numeric_csv(path, columns, cut_short)[0]
+    return _read_numeric_csv(path, columns, limits or {}, cut_short)[0]
 
 
 def _read_numeric_csv(
-    path: Path, columns: tuple[str, ...], cut_short: bool = False
+    path: Path, columns: tuple[str, ...], limits: Limits, cut_short: bool = False
 ) -> tuple[np.ndarray, list[int]]:
     """``read_numeric_csv``'s array and the file line of each of its rows."""
     if not path.is_file():
@@ -51,6 +58,9 @@ def _read_numeric_csv(
                 raise InputError(path, f"line {line}.{columns[j]}", f"not a number: {cell!r}") from None
             if not np.isfinite(value):
                 raise InputError(path, f"line {line}.{columns[j]}", f"not finite: {cell!r}")
+            low, high = limits.get(columns[j], (-np.inf, np.inf))
+            if not low <= value <= high:
+                raise InputError(path, f"line {line}.{columns[j]}", f"{cell} is outside [{low:g}, {high:g}]")
             out[i, j] = value
     if "timestamp_s" in columns:
         bad = np.flatnonzero(np.diff(out[:, columns.index("timestamp_s")]) <= 0)
@@ -63,7 +73,7 @@ def _read_numeric_csv(
 def read_pose_csv(path: Path, cut_short: bool = False) -> np.ndarray:
     """A ``poses.csv`` (``POSE_COLUMNS``) as (R, 8) float64; every quaternion must be unit norm.
     ``cut_short`` as for ``read_numeric_csv``."""
-    table, lines = _read_numeric_csv(path, POSE_COLUMNS, cut_short)
+    table, lines = _read_numeric_csv(path, POSE_COLUMNS, POSE_LIMITS, cut_short)
     norms = np.linalg.norm(table[:, 4:8], axis=1)
     bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE)
     if bad.size:

@@ -14,8 +14,9 @@ the frames after the last one with its image written and inside the pose and gri
 ``SessionRecording.cut_short`` says what was left out.
 
 ``session.json`` may name other relative locations for these in an optional ``files`` object
-(``{"frames": ..., "poses": ..., "gripper": ..., "depth_dir": ..., "color_dir": ...}``); every path must
-stay inside the session folder.
+(``{"frames": ..., "poses": ..., "gripper": ..., "depth_dir": ..., "color_dir": ...}``). Every file the
+session is read from (``session.json`` and each image included) must lie inside the session folder once
+links are followed: a symbolic link to anywhere else is refused, naming the file.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from PIL import Image, UnidentifiedImageError
 from pydantic import BaseModel, ConfigDict, ValidationError
 from scipy.spatial.transform import Rotation
 
+from schemas.bounds import MAX_GRIPPER_WIDTH_M
 from schemas.calibration import Calibration
 from schemas.errors import InputError
 from schemas.session import SessionManifest
@@ -80,13 +82,14 @@ class SessionRecording:
         return len(self.frame_ids)
 
     def depth_path(self, i: int) -> Path:
-        return self.root / self.files.depth_dir / f"{int(self.frame_ids[i]):06d}.png"
+        """Frame ``i``'s depth image (InputError if a link takes it outside the session folder)."""
+        return contained(self.root, self.root / self.files.depth_dir / f"{int(self.frame_ids[i]):06d}.png")
 
     def color_path(self, i: int) -> Path:
-        return self.root / self.files.color_dir / f"{int(self.frame_ids[i]):06d}.png"
+        return contained(self.root, self.root / self.files.color_dir / f"{int(self.frame_ids[i]):06d}.png")
 
     def has_color(self) -> bool:
-        return (self.root / self.files.color_dir).is_dir()
+        return contained(self.root, self.root / self.files.color_dir).is_dir()
 
     def depth_m(self, i: int) -> np.ndarray:
         """Depth of frame ``i`` in metres, (H, W) float32; 0 where there is no return."""
@@ -102,17 +105,20 @@ def read_png(path: Path, field: str, dtype: type, manifest: SessionManifest) -> 
     """A PNG as an array of ``dtype`` whose size must match the manifest's intrinsics."""
     if not path.is_file():
         raise InputError(path, field, "image missing")
+    want = (manifest.intrinsics.height, manifest.intrinsics.width)
     try:
         with Image.open(path) as img:
+            if img.size != want[::-1]:  # before decoding a byte: a small file may declare a huge image
+                w, h = img.size
+                raise InputError(path, field, f"is {w}x{h}, the intrinsics say {want[1]}x{want[0]}")
             img.load()
             array = np.array(img)
-    except (OSError, UnidentifiedImageError, SyntaxError) as err:
+    except (OSError, UnidentifiedImageError, SyntaxError, Image.DecompressionBombError) as err:
         raise InputError(path, field, f"unreadable image ({err})") from None
     if dtype == np.uint16 and array.dtype in (np.int32, np.uint16) and array.ndim == 2:
         array = array.astype(np.uint16)
     elif dtype == np.uint8 and array.ndim == 3 and array.shape[2] == 4:
         array = array[..., :3]
-    want = (manifest.intrinsics.height, manifest.intrinsics.width)
     colour = dtype == np.uint8
     kind = " RGB" if colour else ""
     if (
@@ -128,15 +134,23 @@ def read_png(path: Path, field: str, dtype: type, manifest: SessionManifest) -> 
     return array
 
 
-def _inside(root: Path, rel: str, field: str) -> Path:
-    path = (root / rel).resolve()
-    if not path.is_relative_to(root.resolve()):
-        raise InputError(root / "session.json", f"files.{field}", f"path {rel!r} escapes the session folder")
+def contained(root: Path, path: Path) -> Path:
+    """``path``, or InputError naming it when following its links lands outside ``root``."""
+    real = path.resolve()
+    if not real.is_relative_to(root.resolve()):
+        raise InputError(path, "<file>", f"a link to {real}, outside the session folder {root}")
     return path
 
 
+def _inside(root: Path, rel: str, field: str) -> Path:
+    """``root / rel`` for a location ``session.json`` names: neither ``..`` nor a link may leave ``root``."""
+    if not Path(os.path.normpath(root / rel)).is_relative_to(os.path.normpath(root)):
+        raise InputError(root / "session.json", f"files.{field}", f"path {rel!r} escapes the session folder")
+    return contained(root, root / rel)
+
+
 def read_manifest(root: Path) -> tuple[SessionManifest, SessionFiles]:
-    path = root / "session.json"
+    path = contained(root, root / "session.json")
     if not path.is_file():
         raise InputError(path, "<file>", "missing")
     try:
@@ -196,16 +210,21 @@ def read_session(root: Path, calibration: Path | None = None) -> SessionRecordin
     manifest, files = read_manifest(root)
     partial = manifest.recording is not None and not manifest.recording.complete
     frames_path = _inside(root, files.frames, "frames")
-    frames = read_numeric_csv(frames_path, ("frame", "timestamp_s"), partial)
+    frames = read_numeric_csv(frames_path, ("frame", "timestamp_s"), cut_short=partial)
     ids = frames[:, 0]
     if np.any(ids != np.round(ids)) or np.any(ids < 0) or len(np.unique(ids)) != len(ids):
         raise InputError(frames_path, "frame", "frame numbers must be unique non-negative integers")
     stamps = frames[:, 1]
     pose_t, T_odom_tracker = read_poses(_inside(root, files.poses, "poses"), partial)
-    grip = read_numeric_csv(_inside(root, files.gripper, "gripper"), ("timestamp_s", "width_m"), partial)
+    grip = read_numeric_csv(
+        _inside(root, files.gripper, "gripper"),
+        ("timestamp_s", "width_m"),
+        {"width_m": (0.0, MAX_GRIPPER_WIDTH_M)},
+        partial,
+    )
     confidence_path = _inside(root, files.confidence, "confidence")
     confidence = (
-        read_numeric_csv(confidence_path, ("timestamp_s", "confidence"), partial)
+        read_numeric_csv(confidence_path, ("timestamp_s", "confidence"), cut_short=partial)
         if confidence_path.is_file()
         else None
     )
