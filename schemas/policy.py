@@ -175,9 +175,13 @@ class DP3Config(_DiffusionPolicyConfig):
 
 class IDP3Config(_DiffusionPolicyConfig):
     """iDP3 (Ze et al. 2024b): ``num_stages`` Conv1d stages of width ``encoder_hidden_dim``, each joining
-    local and max-pooled global features, on camera-frame clouds clipped to ``depth_range_m`` and
-    thinned to one point per ``voxel_m`` voxel before farthest-point sampling. The defaults are iDP3's
-    published ones (its point cloud is not normalised, its scheduler has 50 training steps)."""
+    local and max-pooled global features, on the camera's own view in its frame, in iDP3's order:
+    depth clipped to ``depth_range_m``, thinned to one point per ``voxel_m`` voxel, then N points drawn
+    at random (anew for every batch and observation). The defaults are iDP3's published ones (its point
+    cloud is not normalised, its scheduler has 50 training steps); ``depth_range_m`` is iDP3's range
+    for its close-range camera, [0.01, 0.5] m (its head camera's is [0.1, 1.0]): a wrist camera sees
+    the fingers at ~4.5 cm, a drawer front at ~2 cm and the table within ~0.35 m, while the floor
+    beyond the table edge, the outliers the clip is for, lies past 1 m."""
 
     type: Literal["idp3"] = "idp3"
     points: PointCloudConfig = PointCloudConfig(frame="cam")
@@ -189,7 +193,7 @@ class IDP3Config(_DiffusionPolicyConfig):
     encoder_hidden_dim: int = Field(default=128, ge=1)
     num_stages: int = Field(default=4, ge=1)
     depth_range_m: tuple[float, float] | None = Field(
-        default=(0.1, 1.0), description="camera-frame depth z kept, [near, far]; needs points.frame: cam"
+        default=(0.01, 0.5), description="camera-frame depth z kept, [near, far]; needs points.frame: cam"
     )
     voxel_m: float = Field(default=0.005, ge=0.0, description="voxel edge for thinning; 0 = off")
 

@@ -9,7 +9,7 @@ import pytest
 
 from schemas import InputError
 from tests.policy.support import tiny_dp3, tiny_idp3, tiny_train
-from tests.policy.toy import PAD
+from tests.policy.toy import FAR, PAD, write_toy_dataset
 from umigen.policy.data import TrainingData, open_frames, parse_dataset
 from umigen.policy.factory import make_processor
 from umigen.policy.windows import BatchSampler, sequence_windows
@@ -80,12 +80,34 @@ def test_memory_and_lance_loaders_give_the_same_batches(toy_uri: str, tmp_path: 
     np.testing.assert_allclose(lim_m["point_cloud"][0], lim_l["point_cloud"][0])
 
 
-def test_camera_frame_and_front_columns(toy_uri: str, tmp_path: Path) -> None:
+def test_camera_frame_reads_the_cameras_own_view_and_front_its_column(toy_uri: str, tmp_path: Path) -> None:
     cam = _data(toy_uri, tmp_path, policy=tiny_idp3(depth_range_m=(0.01, 2.0), voxel_m=0.0))
-    assert cam.column == "point_cloud_cam"
-    assert np.all(cam.points[..., 2] > 0)  # camera looking down: points in front of it
+    assert cam.column == "wrist_view_cam"  # a simulator collection's uncropped view
+    points = cam.batch(0)["obs"]["point_cloud"].numpy()
+    assert np.all((points[..., 2] > 0) & (points[..., 2] < 2.0))  # in front of the camera; floor clipped
+    # a dataset without the view (an ingested session) gives its point_cloud_cam, the camera's view there
+    plain = write_toy_dataset(tmp_path / "plain", episodes=2, view=False)
+    assert _data(plain, tmp_path, policy=tiny_idp3()).column == "point_cloud_cam"
     front = _data(toy_uri, tmp_path, policy=tiny_dp3(camera="front"))
     assert front.column == "front_point_cloud"
+
+
+def test_idp3_draws_every_batchs_points_anew_and_reproducibly(toy_uri: str, tmp_path: Path) -> None:
+    data = _data(toy_uri, tmp_path, policy=tiny_idp3(voxel_m=0.0))
+    # prepared once, clipped to [0.01, 0.5] m: the floor is gone (and, near the end, the sphere's far side)
+    assert data.points.shape[1:] == (96, 3) and data.kept.max() == 96 - PAD - FAR
+    kept = data.points[np.arange(96)[None, :] < data.kept[:, None]]
+    assert np.all((kept[:, 2] >= 0.01) & (kept[:, 2] <= 0.5))
+    windows = data.windows[data.sampler.indices(0)][:, :2].reshape(-1)
+    a, b = data.clouds(windows, step=0), data.clouds(windows, step=1)
+    np.testing.assert_array_equal(a, data.clouds(windows, step=0))  # a function of (seed, step)
+    assert not np.array_equal(a, b)  # the same frames draw other points at another step
+    # each draw is 32 distinct kept points of its frame
+    for k in range(3):
+        frame = {tuple(p) for p in data.points[windows[k], : data.kept[windows[k]]]}
+        assert len({tuple(p) for p in a[k]}) == 32 and {tuple(p) for p in a[k]} <= frame
+    lance_loaded = _data(toy_uri, tmp_path, policy=tiny_idp3(voxel_m=0.0), loader="lance")
+    np.testing.assert_array_equal(lance_loaded.batch(3)["obs"]["point_cloud"], data.batch(3)["obs"]["point_cloud"])
 
 
 def test_episode_selection_and_bad_input(toy_uri: str, tmp_path: Path) -> None:

@@ -22,7 +22,7 @@ from umigen.policy.rollout import ObservationWindow, rollout
 @dataclass
 class ToyObservation:
     wrist_cloud: np.ndarray
-    wrist_cloud_cam: np.ndarray
+    wrist_view_cam: np.ndarray
     front_cloud: np.ndarray
     agent_pos: np.ndarray
     step: int
@@ -48,9 +48,9 @@ class ToyEnv:
         self.closed = False
 
     def _obs(self) -> ToyObservation:
-        base, cam = toy.clouds(self.state, self.points + toy.PAD, self.rng)
+        base, _, view = toy.clouds(self.state, self.points + toy.PAD, self.rng)
         real = slice(0, self.points)
-        return ToyObservation(base[real], cam[real], base[real], toy.agent_pos(self.state), self.steps)
+        return ToyObservation(base[real], view[real], base[real], toy.agent_pos(self.state), self.steps)
 
     def reset(self, seed: int) -> ToyObservation:
         self.rng = np.random.default_rng(seed)

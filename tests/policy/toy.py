@@ -6,7 +6,9 @@ closes the gripper. Rows: ``action`` (10,) = target ee xyz + rot6d + gripper com
 close); ``agent_pos`` (10,) = ee xyz + rot6d + gripper opening (m). Clouds: ``point_cloud`` base frame,
 ``point_cloud_cam`` in a camera at the ee looking down (z forward = base -z), ``front_point_cloud``
 the same points in the base frame; the last ``PAD`` rows of every cloud are zero padding
-(``point_count``).
+(``point_count``). With ``view``, the camera's own view ``wrist_view_cam`` (the sphere in the camera
+frame, and ``FAR`` of its points replaced by a floor ``FAR_M`` away, beyond any policy's depth clip)
+and its count ``wrist_view_count`` are stored as a simulator collection stores them (extras columns).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ CLOSE_M = 0.03
 OPEN_M = 0.08
 RADIUS_M = 0.03
 PAD = 8
+FAR, FAR_M = 16, 3.0
 
 
 @dataclass
@@ -67,8 +70,9 @@ def agent_pos(s: ToyState) -> np.ndarray:
     return np.concatenate([s.ee, ROT6D, [s.gripper]]).astype(np.float32)
 
 
-def clouds(s: ToyState, points: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """(points, 6) base-frame and camera-frame clouds of the sphere, last PAD rows zero padding."""
+def clouds(s: ToyState, points: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(points, 6) base-frame, camera-frame and camera-view clouds of the sphere, last PAD rows zero
+    padding (module docstring)."""
     real = points - PAD
     d = rng.normal(size=(real, 3))
     xyz = s.target + RADIUS_M * d / np.linalg.norm(d, axis=1, keepdims=True)
@@ -77,7 +81,9 @@ def clouds(s: ToyState, points: int, rng: np.random.Generator) -> tuple[np.ndarr
     cam = np.zeros((points, 6), np.float32)
     base[:real] = np.hstack([xyz, rgb])
     cam[:real] = np.hstack([(xyz - s.ee) @ R_BASE_CAM, rgb])
-    return base, cam
+    view = cam.copy()
+    view[real - FAR : real, :3] = np.hstack([rng.uniform(-1.0, 1.0, size=(FAR, 2)), np.full((FAR, 1), FAR_M)])
+    return base, cam, view
 
 
 def _pose7(xyz: np.ndarray) -> np.ndarray:
@@ -91,10 +97,12 @@ def episode_rows(name: str, length: int, points: int, seed: int) -> list[dict]:
     s = reset(rng)
     rows = []
     for t in range(length):
-        base, cam = clouds(s, points, rng)
+        base, cam, view = clouds(s, points, rng)
         action = expert_action(s)
         rows.append(
             {
+                "wrist_view_cam": view.ravel(),
+                "wrist_view_count": np.array([points - PAD], np.int32),
                 "episode_id": name,
                 "frame": t,
                 "point_cloud": base.ravel(),
@@ -112,11 +120,13 @@ def episode_rows(name: str, length: int, points: int, seed: int) -> list[dict]:
     return rows
 
 
-def _table(rows: list[dict], points: int) -> pa.Table:
+def _table(rows: list[dict], points: int, view: bool) -> pa.Table:
     cloud = pa.list_(pa.float32(), points * 6)
     pose = pa.list_(pa.float32(), 7)
+    extras = [("wrist_view_cam", cloud), ("wrist_view_count", pa.list_(pa.int32(), 1))] if view else []
     schema = pa.schema(
         [
+            *extras,
             ("episode_id", pa.string()),
             ("frame", pa.int32()),
             ("point_cloud", cloud),
@@ -130,7 +140,7 @@ def _table(rows: list[dict], points: int) -> pa.Table:
             ("point_count", pa.int32()),
         ]
     )
-    return pa.Table.from_pylist(rows, schema=schema)
+    return pa.Table.from_pylist([{k: r[k] for k in schema.names} for r in rows], schema=schema)
 
 
 def write_toy_dataset(
@@ -141,6 +151,7 @@ def write_toy_dataset(
     seed: int = 0,
     tag: str = "v1",
     storage_options: dict[str, str] | None = None,
+    view: bool = True,
 ) -> str:
     """Write ``root/frames.lance`` (rows shuffled) and ``root/episodes.lance`` (a folder or an
     object-store URI); version 1 is tagged ``tag``; then one more episode is appended as version 2.
@@ -150,10 +161,10 @@ def write_toy_dataset(
     rows = [r for e in range(episodes) for r in episode_rows(f"ep{e:03d}", length + e % 3, points, seed + e)]
     order = rng.permutation(len(rows))
     write = functools.partial(lance.write_dataset, storage_options=storage_options)
-    frames = write(_table([rows[i] for i in order], points), f"{uri}/frames.lance")
+    frames = write(_table([rows[i] for i in order], points, view), f"{uri}/frames.lance")
     frames.tags.create(tag, 1)
     extra = episode_rows(f"ep{episodes:03d}", length, points, seed + episodes)
-    write(_table(extra, points), f"{uri}/frames.lance", mode="append")
+    write(_table(extra, points, view), f"{uri}/frames.lance", mode="append")
     names = [f"ep{e:03d}" for e in range(episodes + 1)]
     meta = pa.table({"episode_id": names, "task": ["toy_reach"] * len(names)})
     write(meta, f"{uri}/episodes.lance")

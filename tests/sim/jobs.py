@@ -91,6 +91,16 @@ def placed_scene(task: str, robot: str, placement: dict) -> tuple[dict, dict, di
         return before, wanted, env.object_poses()
 
 
+def reset_scenes(task: str, robot: str, seeds: list[int]) -> list[tuple[dict, np.ndarray]]:
+    """(object poses, arm joint angles) after a reset with each of ``seeds``."""
+    with SimEnv(task, robot, views=()) as env:
+        out = []
+        for seed in seeds:
+            env.reset(seed=seed)
+            out.append((env.object_poses(), env.joint_positions()))
+        return out
+
+
 def second_render_env_refused(task: str, robot: str) -> str:
     with SimEnv(task, robot):
         try:

@@ -59,6 +59,24 @@ def test_cameras_do_not_change_the_physics() -> None:
     assert np.linalg.norm(with_cameras[-1] - with_cameras[0]) > 0.03  # it did move
 
 
+@pytest.mark.parametrize("task", ["Lift", "CloseDrawer"])  # a free object; a fixed body and its drawer
+def test_a_seed_sets_the_same_scene_on_every_arm(task: str) -> None:
+    seeds = [0, 1, 2]
+    per_arm = dict(zip(ROBOTS, run_jobs(jobs.reset_scenes, [(task, r, seeds) for r in ROBOTS], 2), strict=True))
+    for robot, resets in per_arm.items():
+        for seed, (poses, _), (reference, _) in zip(seeds, resets, per_arm["Panda"], strict=True):
+            for name in reference:
+                np.testing.assert_allclose(poses[name], reference[name], atol=1e-9, err_msg=f"{robot} {seed}")
+    panda = per_arm["Panda"]
+    assert not np.allclose(panda[0][0][task_object(task)], panda[1][0][task_object(task)])  # seeds differ
+    joints = [q for _, q in panda]
+    assert not np.allclose(joints[0], joints[1])  # and the arm's joint noise is drawn too
+
+
+def task_object(task: str) -> str:
+    return {"Lift": "cube", "CloseDrawer": "cabinet"}[task]
+
+
 def test_only_one_rendering_env_per_process() -> None:
     (message,) = run_jobs(jobs.second_render_env_refused, [("Lift", "Panda")], 1)
     assert "already lives" in message

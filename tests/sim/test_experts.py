@@ -37,6 +37,11 @@ def test_demonstration_follows_the_dataset_contract(lift_demo: dict) -> None:
     np.testing.assert_allclose(T_base_ee @ e.meta.T_ee_cam.as_array(), T_base_cam, atol=1e-4)
     cam = apply(invert(T_base_cam), e.point_cloud[..., :3].astype(np.float64))
     np.testing.assert_allclose(cam, e.point_cloud_cam[..., :3], atol=2e-4)
+    # the camera's own view: camera frame, not cropped to the workspace, so it holds the table top too
+    view = e.extras["wrist_view_cam"]
+    assert view.shape == (T, N, 6) and np.all(e.extras["wrist_view_count"] == N)
+    view_base_z = apply(T_base_cam[0], view[0, :, :3].astype(np.float64))[:, 2]
+    assert np.mean(view_base_z < 0.805) > 0.3 and np.all(view[..., 2] > 0)
     # agent_pos = ee xyz + rot6d + opening; the gripper closes (action +1) and the cube rises
     np.testing.assert_allclose(e.agent_pos[:, :3], e.ee_pose[:, :3])
     np.testing.assert_allclose(e.agent_pos[:, 3:9], matrix_to_rot6d(T_base_ee[:, :3, :3]), atol=1e-5)

@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 from schemas.camera import Intrinsics
 from umigen.geometry.transforms import pose7_to_matrix, rot_z, translation
 from umigen.sim.actions import pose_vector, to_robosuite, vector_pose
-from umigen.sim.cameras import CameraFrame, check_depth, frame_points, sample_cloud
+from umigen.sim.cameras import CameraFrame, check_depth, frame_points, sample_cloud, view_cloud_cam
 from umigen.sim.env import PrivilegedState
 from umigen.sim.experts.base import Expert, Phase, down_pose, grip, nearest_yaw, yaw_of
 from umigen.sim.fidelity import symmetric_nn_distance, unseen_share
@@ -113,6 +113,22 @@ def test_sample_cloud_pads_by_repeating_real_points() -> None:
     np.testing.assert_allclose(cloud.cam[:, 3:], cloud.base[:, 3:])
     assert sample_cloud(base, base[:, :3], 16).count == 16
     assert sample_cloud(base[:0], base[:0, :3], 8).count == 0
+
+
+def test_the_camera_view_is_uncropped_random_pixels_in_the_camera_frame() -> None:
+    frame = _plane_frame(0.6)
+    view, count = view_cloud_cam(frame, 512, np.random.default_rng(0))
+    assert view.shape == (512, 6) and count == 512 and len(np.unique(view, axis=0)) == 512
+    np.testing.assert_allclose(view[:, 2], 0.6, atol=1e-6)  # camera frame: z is the depth
+    # uniform over the image (no crop): the red channel (column index) spreads over every column
+    assert view[:, 3].min() < 5 and view[:, 3].max() > 78 and abs(view[:, 3].mean() - 41.5) < 4
+    again, _ = view_cloud_cam(frame, 512, np.random.default_rng(0))
+    np.testing.assert_array_equal(again, view)  # the generator decides the pixels
+    # beyond the sensor's range nothing comes back; fewer pixels than asked are all kept, then repeated
+    far = CameraFrame(frame.rgb, np.full((84, 84), 9.0, np.float32), frame.T_base_cam, frame.intrinsics)
+    assert view_cloud_cam(far, 64, np.random.default_rng(0))[1] == 0
+    few, n = view_cloud_cam(frame, 84 * 84 + 10, np.random.default_rng(0))
+    assert n == 84 * 84 and np.array_equal(few[n:], few[:10])
 
 
 def test_nn_distance() -> None:

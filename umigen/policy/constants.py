@@ -11,22 +11,29 @@ ACTION = "action"
 # frames.lance columns (DESIGN.md §6) read for training.
 COL_EPISODE = "episode_id"
 COL_FRAME = "frame"
-COL_COUNT = "point_count"
 FRAMES_TABLE = "frames.lance"
-# (camera, frame) -> point-cloud column of frames.lance, and attribute of umigen.sim.SimObservation.
-POINT_COLUMNS: dict[tuple[str, str], str] = {
-    ("wrist", "base"): "point_cloud",
-    ("wrist", "cam"): "point_cloud_cam",
-    ("front", "base"): "front_point_cloud",
+# (camera, frame) -> the point-cloud columns of frames.lance that hold that cloud, the first one the
+# dataset has being read. ("wrist", "cam") is the camera's own view: a simulator collection stores it
+# as ``wrist_view_cam`` (its ``point_cloud_cam`` is the workspace-cropped base cloud seen from the
+# camera); an ingested session's ``point_cloud_cam`` already is the whole view (depth range, voxel, FPS).
+POINT_COLUMNS: dict[tuple[str, str], tuple[str, ...]] = {
+    ("wrist", "base"): ("point_cloud",),
+    ("wrist", "cam"): ("wrist_view_cam", "point_cloud_cam"),
+    ("front", "base"): ("front_point_cloud",),
 }
-SIM_CLOUDS: dict[tuple[str, str], str] = {
-    ("wrist", "base"): "wrist_cloud",
-    ("wrist", "cam"): "wrist_cloud_cam",
-    ("front", "base"): "front_cloud",
+# cloud column -> its point-count column: how many leading rows are real (the rest repeat or pad them)
+COUNT_COLUMNS: dict[str, str] = {
+    "point_cloud": "point_count",
+    "point_cloud_cam": "point_count",
+    "wrist_view_cam": "wrist_view_count",
+    "front_point_cloud": "front_point_count",
 }
-# Clouds whose leading ``point_count`` rows are the real points (front_point_cloud has no count: its
-# rows beyond the distinct points repeat them, which sampling tolerates).
-COUNTED_COLUMNS = frozenset({"point_cloud", "point_cloud_cam"})
+# (camera, frame) -> (cloud, count) attributes of umigen.sim.SimObservation
+SIM_CLOUDS: dict[tuple[str, str], tuple[str, str]] = {
+    ("wrist", "base"): ("wrist_cloud", "wrist_count"),
+    ("wrist", "cam"): ("wrist_view_cam", "wrist_view_count"),
+    ("front", "base"): ("front_cloud", "front_count"),
+}
 RAW_POINT_CHANNELS = 6  # xyz + rgb 0–255
 RGB_SCALE = 255.0
 

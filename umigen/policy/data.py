@@ -1,15 +1,17 @@
 """Training batches from a Lance dataset version (DESIGN.md §6): the only module here that reads Lance.
 
 ``frames.lance`` under the dataset URI holds one row per frame. The policy's cloud column is chosen by
-``(camera, frame)`` (``constants.POINT_COLUMNS``): ``point_cloud`` / ``point_cloud_cam`` /
-``front_point_cloud``, each ``fixed_size_list<float32>[M*6]`` (xyz + rgb 0–255); ``agent_pos`` and
-``action`` are ``list<float32>``; ``point_count`` (optional) says how many leading points of
-``point_cloud`` / ``point_cloud_cam`` are real.
+``(camera, frame)`` (``constants.POINT_COLUMNS``: ``point_cloud``, ``wrist_view_cam`` or
+``point_cloud_cam``, ``front_point_cloud``), each ``fixed_size_list<float32>[M*6]`` (xyz + rgb 0–255),
+with its optional count column (``constants.COUNT_COLUMNS``: how many leading points are real);
+``agent_pos`` and ``action`` are ``list<float32>``.
 
 Actions and states of all selected frames are read once into memory. Clouds are either preprocessed
 once into memory (``loader="memory"``: windows are then sliced from numpy, the fast path) or taken per
 batch from Lance with one ``take`` of the batch's sorted unique rows (``loader="lance"``: bounded
-memory). ``bench/policy.py`` times both against a training step.
+memory). A processor whose sampling is random (iDP3) keeps its frames prepared (steps applied) and
+draws every batch's points anew, from a generator seeded by ``(seed, step)``, so a resumed run draws
+what the uninterrupted one would. ``bench/policy.py`` times the loaders against a training step.
 """
 
 from __future__ import annotations
@@ -26,10 +28,9 @@ from schemas.policy import DP3Config, IDP3Config, TrainConfig
 from umigen.policy.common.points import CloudProcessor
 from umigen.policy.constants import (
     ACTION,
-    COL_COUNT,
     COL_EPISODE,
     COL_FRAME,
-    COUNTED_COLUMNS,
+    COUNT_COLUMNS,
     FRAMES_TABLE,
     OBS,
     OBS_POINTS,
@@ -41,6 +42,7 @@ from umigen.policy.windows import BatchSampler, sequence_windows
 
 READ_CHUNK_ROWS = 2048
 POINT_STATS_FRAMES = 4096  # lance loader: cloud xyz limits from this many evenly spaced frames
+POINT_DRAWS = 1  # stream of a step's random point draws, beside the batch sampler's (seed, epoch)
 
 
 def parse_dataset(spec: str) -> tuple[str, int | str | None]:
@@ -63,8 +65,14 @@ def open_frames(spec: str, storage_options: dict[str, str] | None = None) -> lan
         raise InputError(path, "version" if version is not None else "uri", f"{what} ({err})") from None
 
 
-def _point_column(config: DP3Config | IDP3Config) -> str:
-    return POINT_COLUMNS[(config.points.camera, config.points.frame)]
+def point_column(config: DP3Config | IDP3Config, columns: list[str], path: str) -> str:
+    """The column of ``columns`` holding ``config``'s cloud (``constants.POINT_COLUMNS``), or
+    InputError naming the dataset's missing column."""
+    candidates = POINT_COLUMNS[(config.points.camera, config.points.frame)]
+    for name in candidates:
+        if name in columns:
+            return name
+    raise InputError(path, candidates[-1], f"column missing (needed for {config.points})")
 
 
 def _list_column(table: pa.Table, name: str, path: str) -> np.ndarray:
@@ -84,8 +92,13 @@ def _clouds(table: pa.Table, name: str, path: str) -> tuple[np.ndarray, np.ndarr
     if col.null_count:
         raise InputError(path, name, f"{col.null_count} of the selected rows are null")
     clouds = col.flatten().to_numpy().reshape(len(col), -1, RAW_POINT_CHANNELS)
-    counts = table.column(COL_COUNT).to_numpy() if COL_COUNT in table.column_names else None
-    return clouds, counts
+    count_name = COUNT_COLUMNS.get(name)
+    if count_name not in table.column_names:
+        return clouds, None
+    counts = table.column(count_name).combine_chunks()
+    if pa.types.is_fixed_size_list(counts.type):  # an extras column: one value per frame
+        counts = counts.flatten()
+    return clouds, counts.to_numpy()
 
 
 @dataclass
@@ -132,10 +145,9 @@ class TrainingData:
         policy = config.policy
         self.ds = open_frames(config.dataset, storage_options)
         self.path = f"{parse_dataset(config.dataset)[0]}/{FRAMES_TABLE}"
-        self.column = _point_column(policy)
-        if self.column not in self.ds.schema.names:
-            raise InputError(self.path, self.column, f"column missing (needed for {policy.points})")
+        self.column = point_column(policy, self.ds.schema.names, self.path)
         self.processor = processor
+        self.seed = config.seed
         self.n_obs = policy.n_obs_steps
         self.index = read_index(self.ds, self.path, config.episodes)
         self.source_points = self.ds.schema.field(self.column).type.list_size // RAW_POINT_CHANNELS
@@ -151,9 +163,9 @@ class TrainingData:
             pad_after=policy.n_action_steps - 1,
         )
         self.sampler = BatchSampler(len(self.windows), config.batch_size, config.seed)
-        counted = self.column in COUNTED_COLUMNS and COL_COUNT in self.ds.schema.names
-        self.cloud_columns = [self.column, COL_COUNT] if counted else [self.column]
-        self.points = self._load_clouds() if config.loader == "memory" else None
+        count = COUNT_COLUMNS.get(self.column)
+        self.cloud_columns = [self.column, count] if count in self.ds.schema.names else [self.column]
+        self.points, self.kept = self._load_clouds() if config.loader == "memory" else (None, None)
 
     def _check_dims(self, policy: DP3Config | IDP3Config) -> None:
         meta = policy.shape_meta
@@ -172,20 +184,33 @@ class TrainingData:
         table = self.ds.take(rows[order], columns=columns)
         return table.take(pa.array(np.argsort(order)))
 
-    def _load_clouds(self) -> np.ndarray:
-        out = np.empty((len(self.index.rows), self.processor.num_points, self.processor.channels), np.float32)
-        for lo in range(0, len(out), READ_CHUNK_ROWS):
-            chunk = self._take(self.index.rows[lo : lo + READ_CHUNK_ROWS], self.cloud_columns)
-            out[lo : lo + len(chunk)] = self.processor.frames(*_clouds(chunk, self.column, self.path))
-        return out
+    def _process(self, table: pa.Table) -> tuple[np.ndarray, np.ndarray | None]:
+        """Rows of the cloud columns → the processor's inputs (K, N, C), or, when its sampling is
+        random, its prepared frames (K, M, C) and their kept counts (K,)."""
+        clouds, counts = _clouds(table, self.column, self.path)
+        if self.processor.deterministic:
+            return self.processor.frames(clouds, counts), None
+        return self.processor.prepare_frames(clouds, counts)
 
-    def clouds(self, positions: np.ndarray) -> np.ndarray:
-        """Processed clouds (K, N, C) of frame positions (K,)."""
+    def _load_clouds(self) -> tuple[np.ndarray, np.ndarray | None]:
+        parts = [
+            self._process(self._take(self.index.rows[lo : lo + READ_CHUNK_ROWS], self.cloud_columns))
+            for lo in range(0, len(self.index.rows), READ_CHUNK_ROWS)
+        ]
+        points = np.concatenate([p for p, _ in parts])
+        return points, None if parts[0][1] is None else np.concatenate([k for _, k in parts])
+
+    def clouds(self, positions: np.ndarray, step: int = 0) -> np.ndarray:
+        """Processed clouds (K, N, C) of frame positions (K,) for training step ``step``."""
         if self.points is not None:
-            return self.points[positions]
-        unique, inverse = np.unique(positions, return_inverse=True)
-        table = self._take(self.index.rows[unique], self.cloud_columns)
-        return self.processor.frames(*_clouds(table, self.column, self.path))[inverse]
+            points, kept = self.points[positions], None if self.kept is None else self.kept[positions]
+        else:
+            unique, inverse = np.unique(positions, return_inverse=True)
+            points, kept = self._process(self._take(self.index.rows[unique], self.cloud_columns))
+            points, kept = points[inverse], None if kept is None else kept[inverse]
+        if kept is None:
+            return points
+        return self.processor.draw(points, kept, np.random.default_rng([self.seed, step, POINT_DRAWS]))
 
     def limits(self, normalize_points: bool) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Per-dimension (min, max) of actions, states and (if asked) processed cloud xyz."""
@@ -197,6 +222,8 @@ class TrainingData:
             n = len(self.index.rows)
             sample = np.linspace(0, n - 1, min(n, POINT_STATS_FRAMES)).astype(np.int64)
             clouds = self.points if self.points is not None else self.clouds(sample)
+            if self.kept is not None:  # prepared frames: their real rows only
+                clouds = clouds[np.arange(clouds.shape[1])[None, :] < self.kept[:, None]]
             xyz = clouds[..., :3].reshape(-1, 3)
             out[OBS_POINTS] = (xyz.min(0), xyz.max(0))
         return out
@@ -205,7 +232,7 @@ class TrainingData:
         """The training batch of ``step``: obs (B, To, N, C) and (B, To, S), action (B, H, A)."""
         win = self.windows[self.sampler.indices(step)]
         obs_pos = win[:, : self.n_obs]
-        clouds = self.clouds(obs_pos.reshape(-1)).reshape(*obs_pos.shape, *self.clouds_shape)
+        clouds = self.clouds(obs_pos.reshape(-1), step).reshape(*obs_pos.shape, *self.clouds_shape)
         return {
             OBS: {OBS_POINTS: torch.from_numpy(clouds), OBS_STATE: torch.from_numpy(self.state[obs_pos])},
             ACTION: torch.from_numpy(self.action[win]),

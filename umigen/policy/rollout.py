@@ -1,10 +1,13 @@
 """The closed loop of one evaluation trial: observations → policy → action chunk → environment.
 
 Environments follow the sim engineer's agreed API (``umigen.sim.SimEnv``): ``reset(seed) -> obs``,
-``step(action (10,)) -> (obs, success)``, ``horizon`` (max steps), ``close()``; an observation has
-``wrist_cloud`` (M, 6) base frame, ``wrist_cloud_cam`` (M, 6) camera frame, ``front_cloud`` (M, 6) base
-frame, ``agent_pos`` (10,) and optionally ``wrist_count`` / ``front_count``: how many leading points
-of a cloud are distinct (the rest repeat them). As diffusion_policy's ``MultiStepWrapper`` does, the
+``step(action (10,)) -> (obs, success)``, ``horizon`` (max steps), ``close()``; an observation has the
+clouds of ``constants.SIM_CLOUDS`` (``wrist_cloud`` (M, 6) base frame, ``wrist_view_cam`` (M, 6) the
+wrist camera's own view in its frame, ``front_cloud`` (M, 6) base frame), ``agent_pos`` (10,) and
+optionally each cloud's count (``wrist_count``, ...): how many leading points are distinct (the rest
+repeat them). A processor that samples points at random draws them from a generator seeded by the
+trial's reset seed, so a trial sees the same inputs wherever it runs. As diffusion_policy's
+``MultiStepWrapper`` does, the
 first observation fills the whole ``n_obs_steps`` history, and all ``n_action_steps`` actions of a
 chunk are executed before the policy is queried again (stopping early on success or at the horizon).
 """
@@ -39,17 +42,19 @@ class ObservationWindow:
     """The last ``n_obs_steps`` preprocessed observations of a rollout, as a batch of one."""
 
     def __init__(self, config: DP3Config | IDP3Config, processor: CloudProcessor) -> None:
-        self.attribute = SIM_CLOUDS[(config.points.camera, config.points.frame)]
-        self.count_attribute = f"{config.points.camera}_count"
+        self.attribute, self.count_attribute = SIM_CLOUDS[(config.points.camera, config.points.frame)]
         self.processor = processor
+        self.rng = np.random.default_rng(0)
         self.frames: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=config.n_obs_steps)
 
     def _frame(self, obs: Any) -> tuple[np.ndarray, np.ndarray]:
         count = getattr(obs, self.count_attribute, None)
-        cloud = self.processor(np.asarray(getattr(obs, self.attribute), dtype=np.float32), count)
+        cloud = self.processor(np.asarray(getattr(obs, self.attribute), dtype=np.float32), count, self.rng)
         return cloud, np.asarray(obs.agent_pos, dtype=np.float32)
 
-    def reset(self, obs: Any) -> None:
+    def reset(self, obs: Any, seed: int = 0) -> None:
+        """Start a trial at ``obs``; ``seed`` seeds the processor's random point draws."""
+        self.rng = np.random.default_rng(seed)
         frame = self._frame(obs)
         self.frames.extend([frame] * self.frames.maxlen)
 
@@ -67,7 +72,7 @@ class ObservationWindow:
 
 def rollout(env: Env, policy: Policy, window: ObservationWindow, seed: int) -> tuple[bool, int]:
     """Run one trial from ``env.reset(seed)``; returns (success, environment steps taken)."""
-    window.reset(env.reset(seed))
+    window.reset(env.reset(seed), seed)
     steps = 0
     while steps < env.horizon:
         for action in policy(window.tensors()):

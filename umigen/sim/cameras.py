@@ -12,6 +12,12 @@ Intrinsics: MuJoCo's principal point is the image centre in continuous pixel coo
 A cloud is cropped to the task's workspace box (base frame), then reduced to ``n`` points by farthest
 point sampling. The gripper's fingers, which every wrist frame sees in the same place, are kept like any
 other point (the workspace box contains the gripper throughout the tasks).
+
+A camera's *view* (``view_cloud_cam``) is what the camera itself returns, for policies that read the
+camera frame (iDP3): every pixel with depth inside ``DEPTH_RANGE_M``, with no workspace crop (so it needs
+no ``T_base_cam`` and keeps the table), reduced to ``n`` points by a uniform random choice of pixels.
+Choosing pixels at random keeps the image's point density, so a policy's own depth clip, voxel grid and
+sampling afterwards act on the view as they would on the full image.
 """
 
 from __future__ import annotations
@@ -156,3 +162,17 @@ def view_cloud(frame: CameraFrame, workspace: np.ndarray, n: int) -> Cloud:
     """The ``n``-point cloud of one rendered view, cropped to ``workspace``."""
     base, cam = frame_points(frame, workspace)
     return sample_cloud(base, cam, n)
+
+
+def view_cloud_cam(frame: CameraFrame, n: int, rng: np.random.Generator) -> tuple[np.ndarray, int]:
+    """The camera's view: ``(cloud (n, 6) float32 xyz camera frame + rgb 0–255, count)``, ``n`` pixels
+    drawn by ``rng`` without replacement from every pixel inside ``DEPTH_RANGE_M`` (all of them, in
+    image order, when there are fewer); rows past ``count`` repeat the first ones."""
+    cam, pixel = deproject_depth(frame.depth_m, frame.intrinsics, DEPTH_RANGE_M)
+    if len(cam) == 0:
+        return np.zeros((n, 6), dtype=np.float32), 0
+    pick = np.sort(rng.choice(len(cam), n, replace=False)) if len(cam) > n else np.arange(len(cam))
+    count = len(pick)
+    pick = pick[np.arange(n) % count]
+    rgb = frame.rgb.reshape(-1, 3)[pixel[pick]].astype(np.float32)
+    return np.concatenate([cam[pick], rgb], axis=1), count

@@ -9,6 +9,8 @@ Episode layout (T frames; frame t is the observation before action t; dataset co
 - ``gripper`` (T,): opening (m); ``timestamp_s`` (T,): t / 20 Hz
 - ``extras["front_point_cloud"]`` (T, N, 6) float32 and ``extras["front_point_count"]`` (T,) int32:
   the front camera's cloud, base frame
+- ``extras["wrist_view_cam"]`` (T, N, 6) float32 and ``extras["wrist_view_count"]`` (T,) int32: the
+  wrist camera's own view in its frame, not cropped to the workspace (what a camera-frame policy reads)
 - ``extras["object_poses"]`` (T, K, 7) float32: ``T_base_obj`` of the task's scene objects
   (``umigen.sim.spec.SPECS[task].objects`` order); frame 0 is the scene a replay rebuilds
 - ``extras["joint_pos"]`` (T, dof) float32: the arm's joint angles (frame 0 restores the start pose)
@@ -80,6 +82,8 @@ def _record(rec: _Recorder, env: SimEnv, obs: SimObservation, action: np.ndarray
         point_count=np.int32(obs.wrist_count),
         front_point_cloud=obs.front_cloud,
         front_point_count=np.int32(obs.front_count),
+        wrist_view_cam=obs.wrist_view_cam,
+        wrist_view_count=np.int32(obs.wrist_view_count),
         agent_pos=obs.agent_pos,
         action=action,
         ee_pose=obs.ee_pose,
@@ -116,6 +120,8 @@ def _episode(rec: _Recorder, env: SimEnv, episode_id: str, success: bool) -> Epi
         extras={
             "front_point_cloud": rec.stacked("front_point_cloud", f32),
             "front_point_count": rec.stacked("front_point_count", np.int32),
+            "wrist_view_cam": rec.stacked("wrist_view_cam", f32),
+            "wrist_view_count": rec.stacked("wrist_view_count", np.int32),
             "object_poses": rec.stacked("object_poses", f32),
             "joint_pos": rec.stacked("joint_pos", f32),
         },

@@ -90,7 +90,8 @@ class CloseDrawer(ManipulationEnv):
         pos, quat, _ = self.placement_initializer.sample()[self.cabinet.name]
         self.sim.model.body_pos[self.cabinet_body_id] = pos
         self.sim.model.body_quat[self.cabinet_body_id] = quat
-        self.sim.data.qpos[self.slide_qpos_addr] = self.rng.uniform(*OPEN_RANGE_M)
+        # the placement's generator, not the env's: the opening is part of the scene, not of the arm
+        self.sim.data.qpos[self.slide_qpos_addr] = self.placement_initializer.rng.uniform(*OPEN_RANGE_M)
 
     def drawer_opening(self) -> float:
         """The slide joint's position: metres the drawer stands open."""

@@ -7,20 +7,32 @@ xyz + qxyzw and the gripper opening (m).
 
 One ``SimEnv`` with cameras per process (see ``umigen.sim.envs``). The model is always built with seed 0,
 so every process sees the same scene geometry (robosuite draws e.g. Lift's cube size when it builds);
-``seed`` seeds the resets (object placement, joint noise).
+``seed`` seeds the resets. A reset draws from three separate streams, each seeded from the reset's seed:
+the scene (object placement, the drawer's opening), the arm's joint noise, and the pixels of the camera's
+view (``SimObservation.wrist_view_cam``). So a seed gives the same scene on every arm, although arms draw
+different amounts of joint noise (the UR5e has six joints, the others seven).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from schemas.camera import Intrinsics
 from umigen.geometry.transforms import invert, matrix_to_pose7
 from umigen.sim.actions import pose_vector, to_robosuite
-from umigen.sim.cameras import CameraFrame, Cloud, camera_intrinsics, camera_pose, render, view_cloud
+from umigen.sim.cameras import (
+    CameraFrame,
+    Cloud,
+    camera_intrinsics,
+    camera_pose,
+    render,
+    view_cloud,
+    view_cloud_cam,
+)
 from umigen.sim.scene import FixedBodies, read_poses, write_poses
 from umigen.sim.spec import FRONT_CAMERA, WRIST_CAMERA, task_spec
 
@@ -34,8 +46,11 @@ class SimObservation:
 
     - ``wrist_cloud`` (N, 6) float32: wrist-camera points, xyz base frame + rgb 0–255
     - ``wrist_cloud_cam`` (N, 6) float32: the same points in the wrist camera's OpenCV frame
+    - ``wrist_view_cam`` (N, 6) float32: the wrist camera's own view, camera frame, no workspace crop
+      (``umigen.sim.cameras.view_cloud_cam``)
     - ``front_cloud`` (N, 6) float32: front-camera points, base frame
-    - ``wrist_count``, ``front_count``: distinct points in each cloud (the rest repeat them)
+    - ``wrist_count``, ``wrist_view_count``, ``front_count``: distinct points in each cloud (the rest
+      repeat them)
     - ``agent_pos`` (10,) float32: ee xyz + rot6d of ``R_base_ee`` + gripper opening (m)
     - ``ee_pose`` (7,) float32: ``T_base_ee`` as xyz + qxyzw; ``cam_pose`` (7,): ``T_base_cam`` (wrist)
     - ``gripper``: opening between the fingers (m)
@@ -50,6 +65,8 @@ class SimObservation:
     gripper: float
     wrist_count: int = 0
     front_count: int = 0
+    wrist_view_cam: np.ndarray | None = None
+    wrist_view_count: int = 0
 
 
 @dataclass(frozen=True)
@@ -69,7 +86,7 @@ class SimEnv:
         task, robot: one of ``TASKS`` / ``ROBOTS``.
         points: points per cloud (farthest point sampling).
         camera_size: square image size of both cameras (pixels).
-        seed: seeds the generator of resets (each reset continues it unless given its own seed).
+        seed: seeds the generators of resets (each reset continues them unless given its own seed).
         views: which clouds to render, a subset of ``("wrist", "front")``; none renders nothing (fast
             expert rollouts).
     """
@@ -100,7 +117,10 @@ class SimEnv:
         self._eef_site = robot_.eef_site_id["right"]
         self._finger_qpos = np.asarray(robot_._ref_gripper_joint_pos_indexes["right"])
         self._joint_qpos = np.asarray(robot_._ref_joint_pos_indexes)
-        self._env.rng.bit_generator.state = np.random.default_rng(seed).bit_generator.state
+        self._scene_rng, self._view_rng = np.random.default_rng(), np.random.default_rng()
+        for sampler in _samplers(self._env.placement_initializer):
+            sampler.rng = self._scene_rng  # robosuite gave them the env's generator, the arm's too
+        self._seed(seed)
         self.frames: dict[str, CameraFrame] = {}
         """The last rendered view of each camera, by view name."""
 
@@ -109,10 +129,15 @@ class SimEnv:
     def reset(self, seed: int | None = None) -> SimObservation:
         """Start an episode: fresh object placement and arm pose; ``seed`` reseeds the generator first."""
         if seed is not None:
-            self._env.rng.bit_generator.state = np.random.default_rng(seed).bit_generator.state
+            self._seed(seed)
         self._fixed.restore(self._env)
         self._env.reset()
         return self.observe()
+
+    def _seed(self, seed: int) -> None:
+        """Seed the scene, arm and view streams (module docstring) from ``seed``, independently."""
+        for stream, rng in enumerate((self._scene_rng, self._env.rng, self._view_rng)):
+            rng.bit_generator.state = np.random.default_rng([seed, stream]).bit_generator.state
 
     def step(self, action: np.ndarray) -> tuple[SimObservation, bool]:
         """Apply a ``(10,)`` action (absolute target xyz + rot6d in the base frame, gripper -1 open / +1
@@ -191,6 +216,11 @@ class SimEnv:
             frame = render(self._env.sim, _CAMERAS[view], self.camera_size)
             self.frames[view] = frame
             clouds[view] = view_cloud(frame, self._workspace, self.points)
+        wrist_view, wrist_view_count = (
+            view_cloud_cam(self.frames["wrist"], self.points, self._view_rng)
+            if "wrist" in self.views
+            else (None, 0)
+        )
         T_base_ee = self.ee_pose()
         opening = self.gripper_opening()
         wrist, front = clouds.get("wrist"), clouds.get("front")
@@ -204,4 +234,14 @@ class SimEnv:
             gripper=opening,
             wrist_count=0 if wrist is None else wrist.count,
             front_count=0 if front is None else front.count,
+            wrist_view_cam=wrist_view,
+            wrist_view_count=wrist_view_count,
         )
+
+
+def _samplers(sampler: Any) -> list[Any]:
+    """A robosuite placement sampler and every sampler it is composed of (none for ``None``)."""
+    if sampler is None:
+        return []
+    parts = getattr(sampler, "samplers", {})
+    return [sampler, *(s for part in parts.values() for s in _samplers(part))]

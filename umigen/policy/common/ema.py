@@ -2,6 +2,11 @@
 
 ``decay(step) = clamp(1 - (1 + step / inv_gamma) ** -power, min_value, max_value)``, so the average starts
 as a copy and slowly stiffens. Buffers (the normaliser) are copied, not averaged.
+
+The parameter and buffer lists of both models are taken once, when the average is made: an update is
+then two fused ``foreach`` calls over them (rebuilding the lists from ``parameters()`` every step cost
+more than the arithmetic). Moving or loading the source afterwards (``.to``, ``load_state_dict``) keeps
+its tensors, so the lists stay valid.
 """
 
 from __future__ import annotations
@@ -15,12 +20,16 @@ from schemas.policy import EMAConfig
 
 
 class EMA:
-    """The averaged copy ``model`` of a module being trained; ``step`` counts updates so far."""
+    """The averaged copy ``model`` of ``source``, the module being trained; ``step`` counts updates."""
 
     def __init__(self, source: nn.Module, config: EMAConfig) -> None:
         self.config = config
         self.model = copy.deepcopy(source).eval().requires_grad_(False)
         self.step = 0
+        self._params = list(self.model.parameters())
+        self._source_params = [p.detach() for p in source.parameters()]
+        self._buffers = list(self.model.buffers())
+        self._source_buffers = list(source.buffers())
 
     def decay(self) -> float:
         c = self.config
@@ -28,12 +37,9 @@ class EMA:
         return max(c.min_value, min(value, c.max_value))
 
     @torch.no_grad()
-    def update(self, source: nn.Module) -> None:
-        d = self.decay()
-        ema_params = list(self.model.parameters())
-        src_params = [p.detach() for p in source.parameters()]
-        torch._foreach_mul_(ema_params, d)
-        torch._foreach_add_(ema_params, src_params, alpha=1.0 - d)
-        for b_ema, b_src in zip(self.model.buffers(), source.buffers(), strict=True):
-            b_ema.copy_(b_src)
+    def update(self) -> None:
+        """One step towards the source: ``ema = decay * ema + (1 - decay) * source``."""
+        torch._foreach_lerp_(self._params, self._source_params, 1.0 - self.decay())
+        if self._buffers:
+            torch._foreach_copy_(self._buffers, self._source_buffers)
         self.step += 1

@@ -26,7 +26,8 @@ class DP3PointEncoder(nn.Module):
         self.projection = nn.Sequential(nn.Linear(in_channels, out_dim), nn.LayerNorm(out_dim))
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
-        return self.projection(self.mlp(points).amax(dim=1))
+        # max with indices: its backward scatters into the arg-max points, amax's compares every point
+        return self.projection(self.mlp(points).max(dim=1).values)
 
 
 class DP3Policy(Diffusion3DPolicy):

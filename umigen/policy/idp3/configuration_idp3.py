@@ -1,7 +1,8 @@
 """iDP3 presets: ``published`` (the paper's UNet [256, 512, 1024], 4096 points) and ``cpu``.
 
-Both read the wrist camera's cloud in the camera frame, clip depth to [0.1, 1.0] m and thin it to 5 mm
-voxels; iDP3 executes 15 of its 16 predicted actions and trains its DDIM scheduler on 50 steps.
+Both read the wrist camera's own view in the camera frame, clip its depth to [0.01, 0.5] m (iDP3's
+close-range camera; see ``IDP3Config``), thin it to 5 mm voxels and draw N of the survivors at random;
+iDP3 executes 15 of its 16 predicted actions and trains its DDIM scheduler on 50 steps.
 
 | preset    | down_dims        | encoder width | DDIM steps | points | params |
 |-----------|------------------|---------------|------------|--------|--------|

@@ -1,7 +1,10 @@
-"""iDP3's observation preprocessing on camera-frame clouds: drop points outside the depth range (the
-spurious far readings egocentric views catch), thin to one point per voxel, farthest-point sample to N.
+"""iDP3's observation preprocessing, in iDP3's own order, on the camera's own view in its frame: drop
+points outside the depth range (the spurious far readings egocentric views catch), thin to one point per
+voxel, then a uniform random choice of N points, drawn anew each time (iDP3 samples every training
+batch afresh; at inference each observation draws its own).
 
-Raw frames (M, 6) in the ``cam`` frame (OpenCV: z forward) → policy input (N, C).
+Raw frames (M, 6) in the ``cam`` frame (OpenCV: z forward) → policy input (N, C). Nothing here reads
+the base frame: the cloud needs no calibration and keeps whatever the camera sees (the table too).
 """
 
 from __future__ import annotations
@@ -16,4 +19,5 @@ def make_processor(config: IDP3Config) -> CloudProcessor:
         steps.append(clip_depth(*config.depth_range_m))
     if config.voxel_m > 0:
         steps.append(voxel_sample(config.voxel_m))
-    return CloudProcessor(steps, config.shape_meta.num_points, config.shape_meta.point_channels)
+    meta = config.shape_meta
+    return CloudProcessor(steps, meta.num_points, meta.point_channels, sampling="random")
