@@ -107,7 +107,9 @@ def test_idp3_draws_every_batchs_points_anew_and_reproducibly(toy_uri: str, tmp_
         frame = {tuple(p) for p in data.points[windows[k], : data.kept[windows[k]]]}
         assert len({tuple(p) for p in a[k]}) == 32 and {tuple(p) for p in a[k]} <= frame
     lance_loaded = _data(toy_uri, tmp_path, policy=tiny_idp3(voxel_m=0.0), loader="lance")
-    np.testing.assert_array_equal(lance_loaded.batch(3)["obs"]["point_cloud"], data.batch(3)["obs"]["point_cloud"])
+    np.testing.assert_array_equal(
+        lance_loaded.batch(3)["obs"]["point_cloud"], data.batch(3)["obs"]["point_cloud"]
+    )
 
 
 def test_episode_selection_and_bad_input(toy_uri: str, tmp_path: Path) -> None:

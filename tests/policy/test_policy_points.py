@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from tests.policy.support import tiny_dp3, tiny_idp3
 from schemas.policy import EMAConfig
+from tests.policy.support import tiny_dp3, tiny_idp3
 from umigen.policy.common.ema import EMA
 from umigen.policy.common.normalizer import Normalizer
 from umigen.policy.common.points import fit_points, random_rows

@@ -62,7 +62,9 @@ def test_cameras_do_not_change_the_physics() -> None:
 @pytest.mark.parametrize("task", ["Lift", "CloseDrawer"])  # a free object; a fixed body and its drawer
 def test_a_seed_sets_the_same_scene_on_every_arm(task: str) -> None:
     seeds = [0, 1, 2]
-    per_arm = dict(zip(ROBOTS, run_jobs(jobs.reset_scenes, [(task, r, seeds) for r in ROBOTS], 2), strict=True))
+    per_arm = dict(
+        zip(ROBOTS, run_jobs(jobs.reset_scenes, [(task, r, seeds) for r in ROBOTS], 2), strict=True)
+    )
     for robot, resets in per_arm.items():
         for seed, (poses, _), (reference, _) in zip(seeds, resets, per_arm["Panda"], strict=True):
             for name in reference:
