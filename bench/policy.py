@@ -1,22 +1,31 @@
-"""DP3 on this CPU: training step time, inference latency per action chunk, loader vs training step.
+"""DP3 on this CPU: training step before/after, where it goes, processes × threads, inference, loader.
 
-    python bench/policy.py [--threads 2] [--quick] [--no-malloc-tuning]
+    python bench/policy.py [--threads 1] [--quick] [--no-malloc-tuning]
 
 Re-executes itself with glibc's malloc tuned (``umigen.policy.runtime``) unless ``--no-malloc-tuning``.
-Every figure is the median of several runs after warm-up. Printed:
+Every figure is the median of several runs after warm-up; before and after run interleaved, round by
+round, in the same process. Printed:
 
-1. train step (batch 64, 512 points, horizon 16) for the ``cpu`` and ``published`` presets;
-2. inference latency per action chunk (batch 1) of the DP3 ``cpu`` preset at 5 and 10 DDIM steps
+1. the ``cpu`` preset's training step (batch 64, 512 points, horizon 16) before (AdamW's per-parameter
+   loop, an EMA rebuilding its parameter lists and making two passes, amax pooling) and after (what
+   ``umigen.policy.train`` runs: fused AdamW, the EMA's kept lists and one ``lerp``, max pooling); its
+   arithmetic (torch's flop counter) against a plain matrix product's rate; where the step goes
+   (memory-loader batch, encoder, UNet, optimiser, EMA); the ``published`` preset's step;
+2. training throughput of the whole machine: one process with 1 thread, one with 2, two processes
+   with 1 thread each at once (separate processes, interleaved rounds);
+3. inference latency per action chunk (batch 1) of the DP3 ``cpu`` preset at 5 and 10 DDIM steps
    against the unoptimised path (stock convolutions, FiLM recomputed every step), of the iDP3 ``cpu``
    preset (512 points) and of DP3 ``published``;
-3. loader: one batch of 64 windows from memory and from Lance, per-row ``take`` against one batched
+4. loader: one batch of 64 windows from memory and from Lance, per-row ``take`` against one batched
    ``take``, and how many batches the loader makes while one training step runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -27,16 +36,19 @@ import lance
 import numpy as np
 import pyarrow as pa
 import torch
+from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from schemas.policy import TrainConfig
+from schemas.policy import EMAConfig, OptimizerConfig, TrainConfig
 from umigen.geometry import matrix_to_rot6d
 from umigen.policy import make_config, make_policy, reexec_with_malloc_tuning
 from umigen.policy.common import conv
 from umigen.policy.common.diffusion import Diffusion3DPolicy
+from umigen.policy.common.ema import EMA
 from umigen.policy.data import TrainingData
 from umigen.policy.factory import make_processor
+from umigen.policy.training import make_optimizer, train_step
 
 BATCH = 64
 POINTS = 512
@@ -66,17 +78,118 @@ def fake_batch(policy: Diffusion3DPolicy, batch: int) -> dict:
 
 
 def train_step_s(preset: str, repeats: int) -> float:
+    """Median seconds of the library's training step (fused AdamW + EMA) of DP3 ``preset``."""
+    return median_s(training_step(preset), repeats)
+
+
+def training_step(preset: str, before: bool = False) -> Callable[[], None]:
+    """One optimisation step + EMA update of a fresh DP3 ``preset`` on a fixed batch, as
+    ``umigen.policy.train`` runs it, or (``before``) as it ran before this bench's changes."""
     policy = make_policy(make_config("dp3", preset, num_points=POINTS))
-    optimizer = torch.optim.AdamW(policy.parameters(), lr=1e-4)
     batch = fake_batch(policy, BATCH)
+    ema = EMA(policy, EMAConfig())
+    generator = torch.Generator()
+    if not before:
+        optimizer = make_optimizer(policy, OptimizerConfig())
+        return lambda: (train_step(policy, optimizer, batch, 1e-4, generator), ema.update())
+    encoder = policy.point_encoder
+    encoder.forward = lambda points: encoder.projection(encoder.mlp(points).amax(dim=1))
+    c = OptimizerConfig()  # torch's default AdamW on CPU: a loop over the parameters
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=c.lr, betas=c.betas, weight_decay=c.weight_decay)
+    return lambda: (
+        train_step(policy, optimizer, batch, 1e-4, generator),
+        ema_update_before(ema, policy),
+    )
 
-    def step() -> None:
-        loss = policy.compute_loss(batch)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
 
-    return median_s(step, repeats)
+def ema_update_before(ema: EMA, source: torch.nn.Module) -> None:
+    """The EMA update before: both parameter lists rebuilt every step, then a multiply and an add."""
+    with torch.no_grad():
+        d = ema.decay()
+        ema_params = list(ema.model.parameters())
+        src_params = [p.detach() for p in source.parameters()]
+        torch._foreach_mul_(ema_params, d)
+        torch._foreach_add_(ema_params, src_params, alpha=1.0 - d)
+        for b_ema, b_src in zip(ema.model.buffers(), source.buffers(), strict=True):
+            b_ema.copy_(b_src)
+        ema.step += 1
+
+
+def interleaved_s(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
+    """Median seconds of each function, run round by round in turn (one warm-up round first)."""
+    times: dict[str, list[float]] = {name: [] for name in fns}
+    for round_ in range(repeats + 1):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            if round_:
+                times[name].append(time.perf_counter() - t0)
+    return {name: statistics.median(t) for name, t in times.items()}
+
+
+def step_flops() -> tuple[float, float]:
+    """(whole step, point encoder) GFLOP of one cpu-preset forward + backward (torch's counter)."""
+    policy = make_policy(make_config("dp3", "cpu", num_points=POINTS))
+    with FlopCounterMode(display=False) as counter:
+        policy.compute_loss(fake_batch(policy, BATCH)).backward()
+    encoder = sum(counter.get_flop_counts().get(type(policy.point_encoder).__name__, {}).values())
+    return counter.get_total_flops() / 1e9, encoder / 1e9
+
+
+def matmul_gflops(repeats: int) -> float:
+    """GFLOP/s of one (65536 × 128) @ (128 × 256) product: the encoder's largest layer."""
+    a, w = torch.rand(BATCH * 2 * POINTS, 128), torch.rand(128, 256)
+    return 2 * a.shape[0] * 128 * 256 / median_s(lambda: a @ w, repeats) / 1e9
+
+
+def step_parts_s(data: TrainingData, repeats: int) -> dict[str, float]:
+    """Median seconds of each part of the library's cpu-preset step, measured apart."""
+    policy = make_policy(make_config("dp3", "cpu", num_points=POINTS))
+    batch = fake_batch(policy, BATCH)
+    points = batch["obs"]["point_cloud"].flatten(0, 1)
+    cond = policy.encode_obs(batch["obs"]).detach()
+    t = torch.randint(0, 100, (BATCH,))
+    optimizer = make_optimizer(policy, OptimizerConfig())
+    ema = EMA(policy, EMAConfig())
+    policy.compute_loss(batch).backward()  # gradients for the optimiser to apply
+    steps = iter(range(10**9))
+    parts = {
+        "loader batch": lambda: data.batch(next(steps)),
+        "encoder fwd+bwd": lambda: policy.point_encoder(points).sum().backward(),
+        "UNet fwd+bwd": lambda: policy.unet(batch["action"], t, cond).sum().backward(),
+        "optimiser": optimizer.step,
+        "EMA": ema.update,
+    }
+    return interleaved_s(parts, repeats)
+
+
+def worker(steps: int, threads: int) -> None:
+    """``--worker``: run ``steps`` library training steps after two warm-up ones; print steps/s."""
+    torch.set_num_threads(threads)
+    step = training_step("cpu")
+    step(), step()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        step()
+    print(json.dumps({"steps_per_s": steps / (time.perf_counter() - t0)}))
+
+
+def throughput(layout: tuple[int, int], steps: int) -> float:
+    """Steps/s of ``processes`` × ``threads`` (``layout``) workers running at once, summed."""
+    processes, threads = layout
+    cmd = [sys.executable, __file__, "--worker", str(steps), "--threads", str(threads)]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(processes)]
+    return sum(json.loads(p.communicate()[0].splitlines()[-1])["steps_per_s"] for p in procs)
+
+
+def layouts_steps_per_s(rounds: int, steps: int) -> dict[tuple[int, int], float]:
+    """Median machine throughput of each (processes, threads) layout, over interleaved rounds."""
+    layouts = [(1, 1), (1, 2), (2, 1)]
+    rates: dict[tuple[int, int], list[float]] = {layout: [] for layout in layouts}
+    for _ in range(rounds):
+        for layout in layouts:
+            rates[layout].append(throughput(layout, steps))
+    return {layout: statistics.median(r) for layout, r in rates.items()}
 
 
 def unoptimised_chunk(policy: Diffusion3DPolicy, obs: dict) -> torch.Tensor:
@@ -156,27 +269,67 @@ def loader_figures(uri: str, out_dir: Path, repeats: int) -> dict[str, float]:
     return figures
 
 
+def training_figures(args: argparse.Namespace, r: int) -> float:
+    """Section 1; returns the library step's median seconds."""
+    print(
+        f"\n1. training step, cpu preset (batch {BATCH}, {POINTS} points, horizon 16, {args.threads} thread(s))"
+    )
+    before_after = interleaved_s({"before": training_step("cpu", True), "after": training_step("cpu")}, r)
+    before, after = before_after["before"], before_after["after"]
+    print(f"   before (AdamW loop, EMA rebuilding its lists, amax)   {before:7.3f} s/step")
+    print(
+        f"   after  (fused AdamW, EMA's kept lists, max)           {after:7.3f} s/step  ({before / after:.2f}x)"
+    )
+    total, encoder = step_flops()
+    rate = matmul_gflops(r)
+    print(
+        f"   arithmetic: {total:.1f} GFLOP per step ({encoder:.1f} in the point encoder) = "
+        f"{total / after:.0f} GFLOP/s; a plain {BATCH * 2 * POINTS}x128 @ 128x256 product runs at {rate:.0f}"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        data = TrainingData(
+            TrainConfig(
+                dataset=write_dataset(Path(tmp) / "ds", episodes=20, length=200),
+                out_dir=Path(tmp) / "run",
+                policy=make_config("dp3", "cpu", num_points=POINTS),
+                batch_size=BATCH,
+            ),
+            make_processor(make_config("dp3", "cpu", num_points=POINTS)),
+        )
+        parts = step_parts_s(data, r)
+    listed = ", ".join(f"{name} {1e3 * t:.1f} ms" for name, t in parts.items())
+    print(f"   where it goes (measured apart): {listed}; sum {sum(parts.values()):.3f} s")
+    if not args.quick:
+        pub_step = train_step_s("published", 3)
+        print(
+            f"   published  [512,1024,2048]  {pub_step:7.3f} s/step ({pub_step / after:.1f}x the cpu preset)"
+        )
+    return after
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--quick", action="store_true", help="fewer repeats, no published training step")
     parser.add_argument("--no-malloc-tuning", action="store_true")
+    parser.add_argument("--worker", type=int, metavar="STEPS", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if not args.no_malloc_tuning:
         reexec_with_malloc_tuning()
+    if args.worker:
+        return worker(args.worker, args.threads)
     torch.set_num_threads(args.threads)
     r = 3 if args.quick else 7
     print(f"torch {torch.__version__}, {args.threads} threads, malloc tuned: {not args.no_malloc_tuning}")
+    cpu_step = training_figures(args, r)
 
-    print("\n1. training step (batch 64, 512 points, horizon 16)")
-    cpu_step = train_step_s("cpu", r)
-    print(f"   cpu        [64,128,256]     {cpu_step:7.3f} s/step  {1 / cpu_step:6.2f} steps/s")
-    if not args.quick:
-        pub_step = train_step_s("published", 3)
-        print(f"   published  [512,1024,2048]  {pub_step:7.3f} s/step  {1 / pub_step:6.2f} steps/s")
-        print(f"   ratio published / cpu: {pub_step / cpu_step:.1f}x")
+    print("\n2. training throughput of the machine, cpu preset (steps/s summed over processes)")
+    rates = layouts_steps_per_s(rounds=2 if args.quick else 3, steps=10 if args.quick else 20)
+    one = rates[(1, 1)]
+    for (procs, threads), rate in rates.items():
+        print(f"   {procs} process(es) x {threads} thread(s): {rate:5.2f} steps/s ({rate / one:.2f}x)")
 
-    print("\n2. inference per action chunk (batch 1)")
+    print("\n3. inference per action chunk (batch 1)")
     for threads in sorted({1, args.threads}):
         torch.set_num_threads(threads)
         fast5 = inference_ms("cpu", 5, 5 * r)
@@ -190,7 +343,7 @@ def main() -> None:
     pub = inference_ms("published", 10, r)
     print(f"   published 10 steps ({args.threads} threads): {pub:7.1f} ms")
 
-    print("\n3. loader (batch 64 windows of 2 obs + 16 actions, 1024 → 512 points)")
+    print("\n4. loader (batch 64 windows of 2 obs + 16 actions, 1024 → 512 points)")
     with tempfile.TemporaryDirectory() as tmp:
         uri = write_dataset(Path(tmp) / "ds", episodes=20 if args.quick else 50, length=200)
         f = loader_figures(uri, Path(tmp) / "run", 5 * r)
@@ -205,6 +358,7 @@ def main() -> None:
         f"   lance take of 128 rows: per row {1e3 * per_row:.1f} ms, batched {1e3 * batched:.1f} ms", end=""
     )
     print(f" ({per_row / batched:.1f}x)")
+    return None
 
 
 if __name__ == "__main__":

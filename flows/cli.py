@@ -15,7 +15,9 @@ from typing import Annotated
 
 import typer
 
-from flows.cli_support import Progress, Session, user_errors
+from flows.cli_support import Progress, Results, Session, Verbose, user_errors
+from flows.cli_support import names as _names
+from flows.experiment import experiment_app
 
 app = typer.Typer(
     help="UMIGen: handheld sessions → calibrated episodes → generated demos (DemoGen + VAO) → Lance datasets"
@@ -30,13 +32,10 @@ data_app = typer.Typer(
 sim_app = typer.Typer(help="Simulation: scripted-expert episodes.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
 app.add_typer(sim_app, name="sim")
+app.add_typer(experiment_app, name="experiment")
 
 Out = Annotated[str, typer.Option("--out", "-o", help="dataset URI: a folder or s3://bucket/prefix")]
 Tag = Annotated[str | None, typer.Option(help="readable name of the resulting dataset version")]
-Results = Annotated[
-    Path | None, typer.Option(help="cached task results (default: $UMIGEN_RESULTS_DIR or ~/.umigen/results)")
-]
-Verbose = Annotated[bool, typer.Option("--verbose", "-v", help="show Prefect's logs")]
 Runner = Annotated[str, typer.Option(help="task runner of the fan-out: thread | dask")]
 Address = Annotated[
     str | None, typer.Option(help="Dask scheduler address (with --runner dask; default: local cluster)")
@@ -183,11 +182,6 @@ def train(
         session.ready()
         r = train_eval(TrainEvalParams(train=cfg, results=results))
     typer.echo(f"checkpoint: {r.checkpoint}")
-
-
-def _names(values: list[str]) -> list[str]:
-    """Repeated and comma-separated option values as one list: ``["a,b", "c"]`` → ``[a, b, c]``."""
-    return [name.strip() for value in values for name in value.split(",") if name.strip()]
 
 
 @app.command("eval")

@@ -10,13 +10,19 @@ import contextlib
 import re
 import sys
 from collections.abc import Iterator
-from typing import Any, NoReturn
+from pathlib import Path
+from typing import Annotated, Any, NoReturn
 
 import typer
 
 from schemas.errors import InputError
 from tasks.optional import UnavailableError
 
+Results = Annotated[
+    Path | None, typer.Option(help="cached task results (default: $UMIGEN_RESULTS_DIR or ~/.umigen/results)")
+]
+Verbose = Annotated[bool, typer.Option("--verbose", "-v", help="show Prefect's logs")]
+"""Options every flow command takes."""
 EXIT_INPUT, EXIT_UNAVAILABLE = 2, 3
 FLAGS = {"n": "--episodes"}
 """Parameter fields whose flag is not ``--<field with dashes>``."""
@@ -63,6 +69,11 @@ def flag_error(err: Any) -> InputError:
     field, _, rest = line.field.partition(".")
     flag = FLAGS.get(field, "--" + field.replace("_", "-")) + (f".{rest}" if rest else "")
     return InputError("<command line>", flag, line.message)
+
+
+def names(values: list[str]) -> list[str]:
+    """Repeated and comma-separated option values as one list: ``["a,b", "c"]`` → ``[a, b, c]``."""
+    return [name.strip() for value in values for name in value.split(",") if name.strip()]
 
 
 class Progress:

@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from schemas.policy import TrainConfig
+from tasks import tables
 
 DEFAULT_WORK_DIR = Path("runs/example")
 
@@ -158,3 +159,51 @@ class PipelineResult(BaseModel):
     collected: CollectResult
     generated: GenerateResult
     trained: TrainEvalResult | None = None
+
+
+class TablesParams(_Params):
+    """The paper's Tables 1 and 2 (``flows.tables``): which cells, and how each is trained and evaluated."""
+
+    tasks: list[str] = Field(default_factory=lambda: list(tables.TASKS), min_length=1)
+    configs: list[str] = Field(
+        default_factory=lambda: list(tables.CONFIGS), min_length=1, description="Table 1's columns to fill"
+    )
+    arms: list[str] = Field(
+        default_factory=lambda: [a for a in tables.ARMS if a != tables.TRAINED_ON],
+        description="Table 2's arms besides the Panda (W-DP3 evaluated unchanged); none: Table 1 only",
+    )
+    demos: int | None = Field(default=None, ge=1, description="demos per task (default: the paper's)")
+    preset: str = "cpu"
+    steps: int = Field(default=3000, ge=1)
+    batch_size: int = Field(default=64, ge=1)
+    trials: int = Field(default=30, ge=1)
+    seed: int = Field(default=0, description="evaluation seed (trial i resets with seed + i)")
+    train_seed: int = 42
+    points: int = Field(default=1024, gt=0, description="points per collected cloud")
+    threads: int = Field(default=1, ge=1, description="torch threads of each training")
+    workers: int = Field(default=1, ge=1, description="evaluation processes")
+    checkpoint_every: int = Field(default=500, ge=1)
+    device: str = "cpu"
+    machine: str | None = Field(default=None, description="where it runs (default: this CPU's model)")
+    work_dir: Path = Path("runs/tables")
+    out: Path = Field(default=Path("docs/results"), description="folder of tables.json and tables.md")
+
+    @field_validator("tasks", "configs", "arms")
+    @classmethod
+    def _known(cls, names: list[str], info: ValidationInfo) -> list[str]:
+        known = {
+            "tasks": tables.TASKS,
+            "configs": tuple(tables.CONFIGS),
+            "arms": tuple(a for a in tables.ARMS if a != tables.TRAINED_ON),
+        }[info.field_name]
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise ValueError(f"expected some of {', '.join(known)}, got {', '.join(unknown)}")
+        return names
+
+
+class TablesResult(BaseModel):
+    recorded: list[str] = Field(description="cells written by this run (table/task/column)")
+    skipped: list[str] = Field(description="cells already recorded with the same settings")
+    failed: dict[str, str] = Field(description="cells this run could not fill, with the reason")
+    markdown: str = Field(description="path of tables.md")

@@ -70,6 +70,11 @@ def final_checkpoint(config: TrainConfig) -> Path:
     return config.out_dir / "checkpoints" / f"{config.steps:06d}"
 
 
+def training_minutes(checkpoint: Path) -> float:
+    """Wall minutes of the training that reached ``checkpoint``, summed over resumed runs."""
+    return require("umigen.policy.checkpoint", "training_wall_s", "policy")(checkpoint) / 60.0
+
+
 def _trained(inputs: dict[str, Any]) -> bool:
     return final_checkpoint(inputs["config"]).is_dir()
 

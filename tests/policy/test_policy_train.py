@@ -13,6 +13,7 @@ from safetensors.torch import load_file, save_file
 from schemas import InputError
 from tests.policy.support import tiny_dp3, tiny_idp3, tiny_train
 from umigen.policy import load_policy, train
+from umigen.policy.checkpoint import training_wall_s
 from umigen.policy.constants import CHECKPOINTS_DIR, TRAIN_LOG_FILE
 from umigen.policy.data import TrainingData
 from umigen.policy.factory import make_policy, make_processor
@@ -92,6 +93,10 @@ def test_resume_continues_from_the_saved_step_exactly(toy_uri: str, trained: Pat
     for key in ref:
         torch.testing.assert_close(got[key], ref[key], rtol=1e-4, atol=1e-5)
     assert train(tiny_train(toy_uri, run)) == final  # nothing left to do
+    # the training time adds up over the runs: the copied checkpoint's, then this run's
+    first = training_wall_s(run / CHECKPOINTS_DIR / "000020")
+    assert first == training_wall_s(trained.parents[1] / CHECKPOINTS_DIR / "000020") > 0
+    assert training_wall_s(final) > first
 
 
 def test_resume_refuses_a_different_run(toy_uri: str, trained: Path, tmp_path: Path) -> None:

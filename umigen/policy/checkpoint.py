@@ -10,9 +10,11 @@
         training_state/                 # what ``resume`` needs besides the above
           model.safetensors             # the optimised (non-EMA) weights
           optimizer_state.safetensors   # AdamW moments, keys state.<param index>.<name>
-          training_step.json            # {"step", "ema_step", "optimizer_param_groups"}
+          training_step.json            # {"step", "ema_step", "optimizer_param_groups", "wall_s"}
 
 A checkpoint is written to ``<step>.tmp`` and renamed when complete, then ``last`` is replaced.
+``wall_s`` is the wall time training took to reach the checkpoint, summed over resumed runs (work
+redone after an interruption, since the checkpoint before it, not counted).
 """
 
 from __future__ import annotations
@@ -139,8 +141,10 @@ def save_checkpoint(
     ema: EMA,
     optimizer: torch.optim.Optimizer,
     train_config: TrainConfig,
+    wall_s: float,
 ) -> Path:
-    """Write the checkpoint after ``step`` optimisation steps; returns its directory."""
+    """Write the checkpoint after ``step`` optimisation steps, ``wall_s`` seconds of training; returns
+    its directory."""
     root = out_dir / CHECKPOINTS_DIR
     final, tmp = root / f"{step:06d}", root / f"{step:06d}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -154,7 +158,12 @@ def save_checkpoint(
         {f"state.{i}.{name}": t for i, s in opt["state"].items() for name, t in s.items()},
         state_dir / OPTIMIZER_STATE_FILE,
     )
-    info = {"step": step, "ema_step": ema.step, "optimizer_param_groups": opt["param_groups"]}
+    info = {
+        "step": step,
+        "ema_step": ema.step,
+        "optimizer_param_groups": opt["param_groups"],
+        "wall_s": wall_s,
+    }
     (state_dir / TRAINING_STEP_FILE).write_text(json.dumps(info, indent=2))
     shutil.rmtree(final, ignore_errors=True)
     tmp.rename(final)
@@ -185,3 +194,9 @@ def load_training_state(
     optimizer.load_state_dict({"state": state, "param_groups": info["optimizer_param_groups"]})
     ema.step = int(info["ema_step"])
     return int(info["step"])
+
+
+def training_wall_s(checkpoint: Path) -> float:
+    """Seconds of training that reached ``checkpoint`` (0 for a checkpoint written before they were kept)."""
+    info = json.loads((checkpoint / TRAINING_STATE_DIR / TRAINING_STEP_FILE).read_text())
+    return float(info.get("wall_s", 0.0))

@@ -1,5 +1,5 @@
 """``train(config) -> checkpoint dir``: DP3 / iDP3 from a Lance dataset version, with EMA, periodic
-checkpoints and exact resume.
+checkpoints and exact resume; each checkpoint records the wall time training took to reach it.
 
 Every step's batch and diffusion noise are pure functions of ``(seed, step)`` and the learning rate a
 function of ``step``, so a run resumed from a checkpoint continues exactly as the uninterrupted run
@@ -30,6 +30,7 @@ from umigen.policy.checkpoint import (
     load_training_state,
     read_policy_file,
     save_checkpoint,
+    training_wall_s,
 )
 from umigen.policy.common.diffusion import Diffusion3DPolicy
 from umigen.policy.common.ema import EMA
@@ -103,14 +104,14 @@ def _progress(enabled: bool) -> Progress:
     )
 
 
-def _optimizer(policy: torch.nn.Module, c: OptimizerConfig) -> torch.optim.AdamW:
+def make_optimizer(policy: torch.nn.Module, c: OptimizerConfig) -> torch.optim.AdamW:
     """AdamW as one fused kernel over all parameters (4x faster than the per-parameter loop on CPU)."""
     return torch.optim.AdamW(
         policy.parameters(), lr=c.lr, betas=c.betas, eps=c.eps, weight_decay=c.weight_decay, fused=True
     )
 
 
-def _train_step(
+def train_step(
     policy: Diffusion3DPolicy,
     optimizer: torch.optim.Optimizer,
     batch: dict,
@@ -131,6 +132,7 @@ def train(config: TrainConfig, storage_options: dict[str, str] | None = None) ->
     """Train ``config.policy`` on ``config.dataset`` for ``config.steps`` steps; returns the final
     checkpoint directory (``<out_dir>/checkpoints/<steps:06d>``). ``storage_options``: Lance's
     object-store options for a remote dataset (credentials, endpoint), never saved."""
+    began = time.perf_counter()
     if config.num_threads:
         torch.set_num_threads(config.num_threads)
     if not malloc_tuned():
@@ -145,8 +147,9 @@ def train(config: TrainConfig, storage_options: dict[str, str] | None = None) ->
     policy.normalizer.fit(data.limits(config.policy.normalize_points))
     policy.to(config.device)
     ema = EMA(policy, config.ema)
-    optimizer = _optimizer(policy, config.optimizer)
+    optimizer = make_optimizer(policy, config.optimizer)
     start = load_training_state(checkpoint, policy, ema, optimizer) if checkpoint else 0
+    earlier_s = training_wall_s(checkpoint) if checkpoint else 0.0
     generator = torch.Generator(device=config.device)
     losses: list[float] = []
     tick = time.perf_counter()
@@ -157,7 +160,7 @@ def train(config: TrainConfig, storage_options: dict[str, str] | None = None) ->
         for step, batch in zip(steps, batches, strict=True):
             generator.manual_seed(step_seed(config.seed, step))
             lr = learning_rate(step, config.steps, config.optimizer)
-            losses.append(_train_step(policy, optimizer, batch, lr, generator))
+            losses.append(train_step(policy, optimizer, batch, lr, generator))
             ema.update()
             done = step + 1
             if done % config.log_every == 0 or done == config.steps:
@@ -169,7 +172,8 @@ def train(config: TrainConfig, storage_options: dict[str, str] | None = None) ->
                 bar.update(task, loss=record["loss"])
                 losses, tick = [], now
             if done % config.checkpoint_every == 0 or done == config.steps:
-                checkpoint = save_checkpoint(config.out_dir, done, policy, ema, optimizer, config)
+                wall_s = earlier_s + time.perf_counter() - began
+                checkpoint = save_checkpoint(config.out_dir, done, policy, ema, optimizer, config, wall_s)
             bar.advance(task)
     assert checkpoint is not None  # steps >= 1: saved above, or resumed from a finished run
     return checkpoint
