@@ -31,11 +31,12 @@ sys.path.insert(0, str(ROOT))
 from schemas.policy import OptimizerConfig, TrainConfig
 from storage import list_tags
 from tasks.policy import final_checkpoint
+from tasks.tables import PAPER_TABLE2
 from umigen.policy import evaluate, make_config, reexec_with_malloc_tuning, train
 
 TASK = "Lift"
-PAPER = {"Panda": 28, "UR5e": 21, "Kinova3": 28, "IIWA": 30}  # W-DP3 successes of 30 (paper Table 2)
-GOAL = PAPER  # the goal: Panda >= 28/30 and every other arm >= the paper's count
+PAPER = PAPER_TABLE2[TASK]  # W-DP3 successes of 30 (paper Table 2: Panda 30, UR5e 21, Kinova3 28, IIWA 30)
+GOAL = PAPER  # the goal: every arm at or above the paper's count
 RESULTS = ROOT / "docs" / "results"
 TIMING_FILE = "training_wall_s.json"
 

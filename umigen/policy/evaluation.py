@@ -1,7 +1,8 @@
 """``evaluate(checkpoint, task, robots, trials, seed) -> EvalReport``: seeded rollouts in simulation.
 
 Trial ``i`` of every task × arm resets its environment with seed ``seed + i`` (the same scenes on every
-arm and for every checkpoint) and samples the policy's noise from its own seeded generator, so a report
+arm and for every checkpoint: ``umigen.sim.SimEnv`` draws a reset's scene apart from the arm's joint
+noise) and samples the policy's noise from its own seeded generator, so a report
 does not depend on how trials are spread over processes. Each (task, arm) is split into contiguous
 trial chunks; each chunk runs in its own process (multiprocessing *spawn*: MuJoCo rendering and Lance
 are not fork-safe) with one torch thread, the processes spread over the cores. The policy is loaded
