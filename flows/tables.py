@@ -8,6 +8,10 @@ its last one) and evaluate on the Panda (the cached ``evaluate`` task), writing 
 Table 2 cell per arm. A cell recorded with the same settings is skipped, and a task none of whose cells
 is left is not even collected, so re-running the command carries on where an interrupted run stopped.
 A cell that fails is noted in the tables (``missing``) with its error, and the run goes on.
+
+Runs of disjoint cells (other tasks, or other configurations of a task) may go on at once in separate
+processes, one core each: they share the results files (written under a lock) and wait for each other's
+collection of a task they both need.
 """
 
 from __future__ import annotations
@@ -58,6 +62,13 @@ def planned(params: TablesParams, config: str) -> list[Planned]:
 
 
 def _collect(params: TablesParams, task_name: str, demos: int, work: Path) -> str:
+    """The task's demonstrations as ``URI@tag``; under a lock, so that a second run needing the same
+    task waits, then finds the collection cached and the dataset written."""
+    with tables.locked(work / f".{task_name}.collect.lock"):
+        return _collect_unlocked(params, task_name, demos, work)
+
+
+def _collect_unlocked(params: TablesParams, task_name: str, demos: int, work: Path) -> str:
     result = sim_collect(
         SimCollectParams(
             task=task_name,

@@ -75,9 +75,11 @@ def now_utc() -> str:
 
 
 @contextlib.contextmanager
-def _locked(out_dir: Path) -> Iterator[None]:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with (out_dir / LOCK_FILE).open("a") as lock:
+def locked(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the file ``path`` (made if missing) for the block: runs of the tables
+    in other processes wait for it (the results files; a task's collection)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:
             yield
@@ -99,7 +101,7 @@ def _write(path: Path, text: str) -> None:
 
 def _update(out_dir: Path, change: Callable[[TablesFile], None]) -> TablesFile:
     """Apply ``change(TablesFile)`` to the recorded results and rewrite both files, under the lock."""
-    with _locked(out_dir):
+    with locked(out_dir / LOCK_FILE):
         tables = read_tables(out_dir)
         change(tables)
         _write(out_dir / JSON_FILE, tables.model_dump_json(indent=2) + "\n")
