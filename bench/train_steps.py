@@ -1,17 +1,19 @@
 """Success against training steps: how few steps a cpu-preset policy needs before its success holds.
 
-    python bench/train_steps.py --dataset runs/steps/Lift@expert-n50 --task Lift \
-        [--config W-DP3] [--steps 8000] [--at 1000,2000,4000,8000] [--trials 20] [--threads 1]
+    python bench/train_steps.py --task Lift --run runs/tables/Lift/W-DP3-n50-s2500-b64 \
+        [--at 500,1000,1500,2000,2500] [--trials 20]           # a run's checkpoints, e.g. a table cell's
+    python bench/train_steps.py --task PickPlaceCan --dataset runs/tables/PickPlaceCan@sim-... \
+        [--config W-DP3] [--steps 5000] [--at 1000,...]        # train one first (cpu preset, batch 64)
 
-Re-executes itself with glibc's malloc tuned. Trains one policy (a Table 1 configuration, the ``cpu``
-preset, batch 64) for ``--steps`` steps with a checkpoint at each of ``--at``, then evaluates each of
-those checkpoints on the Panda with the same ``--trials`` seeded trials. Resumable: the training goes on
-from its last checkpoint, and a checkpoint already evaluated (``eval_report.json`` beside it) is not
-evaluated again. Prints, and writes to ``<out>/train_steps_<task>_<config>.json``, per checkpoint: its
-steps, successes, and the training minutes that reached it.
+Re-executes itself with glibc's malloc tuned. Evaluates each checkpoint in ``--at`` of the run on the
+Panda with the same ``--trials`` seeded trials; with ``--dataset`` it trains the run first (a Table 1
+configuration; checkpoints at each of ``--at``; resumable). A checkpoint already evaluated
+(``<run>/step_evals/<step>/eval_report.json``) is not evaluated again. Prints, and writes to
+``<out>/train_steps_<task>_<run>.json``, per checkpoint: its steps, successes, and the training minutes
+that reached it.
 
-An intermediate checkpoint of a long run has not had its learning rate annealed to zero as a run of
-that many steps would (cosine decay over the whole run): it is a lower bound on what that shorter run
+An intermediate checkpoint of a run has not had its learning rate annealed to zero as a run of that
+many steps would (cosine decay over the whole run): it is a lower bound on what that shorter run
 reaches.
 """
 
@@ -33,11 +35,14 @@ from umigen.policy.checkpoint import training_wall_s
 from umigen.policy.constants import CHECKPOINTS_DIR
 from umigen.policy.report import REPORT_JSON, read_report
 
+STEP_EVALS = "step_evals"
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--dataset", required=True, help="URI@tag of the task's expert demos")
     parser.add_argument("--task", required=True)
+    parser.add_argument("--run", type=Path, help="the training's folder (default: under --work-dir)")
+    parser.add_argument("--dataset", help="URI@tag of the task's expert demos: train the run first")
     parser.add_argument("--config", default="W-DP3", choices=list(CONFIGS))
     parser.add_argument("--steps", type=int, default=8000)
     parser.add_argument("--at", default="1000,2000,4000,8000", help="checkpoints to evaluate")
@@ -51,29 +56,30 @@ def main() -> None:
     reexec_with_malloc_tuning()
 
     at = sorted(int(s) for s in args.at.split(","))
-    policy, camera, frame = CONFIGS[args.config]
-    run = args.work_dir / f"{args.task}-{args.config}-s{args.steps}-b{args.batch_size}"
-    config = TrainConfig(
-        dataset=args.dataset,
-        out_dir=run,
-        policy=make_config(policy, "cpu", camera=camera, frame=frame),
-        steps=args.steps,
-        batch_size=args.batch_size,
-        checkpoint_every=math.gcd(*at),
-        log_every=100,
-        num_threads=args.threads,
-        progress=sys.stderr.isatty(),
-    )
-    train(config)
+    run = args.run or args.work_dir / f"{args.task}-{args.config}-s{args.steps}-b{args.batch_size}"
+    if args.dataset:
+        policy, camera, frame = CONFIGS[args.config]
+        config = TrainConfig(
+            dataset=args.dataset,
+            out_dir=run,
+            policy=make_config(policy, "cpu", camera=camera, frame=frame),
+            steps=args.steps,
+            batch_size=args.batch_size,
+            checkpoint_every=math.gcd(*at),
+            log_every=100,
+            num_threads=args.threads,
+            progress=sys.stderr.isatty(),
+        )
+        train(config)
     rows = []
     for steps in at:
         checkpoint = run / CHECKPOINTS_DIR / f"{steps:06d}"
-        report_path = checkpoint / REPORT_JSON
-        if report_path.is_file():
-            report = read_report(report_path)
+        evaluated = run / STEP_EVALS / checkpoint.name  # beside, not in, the checkpoint (its cache key)
+        if (evaluated / REPORT_JSON).is_file():
+            report = read_report(evaluated / REPORT_JSON)
         else:
             report = evaluate(
-                checkpoint, args.task, [TRAINED_ON], args.trials, 0, workers=args.workers, out_dir=checkpoint
+                checkpoint, args.task, [TRAINED_ON], args.trials, 0, workers=args.workers, out_dir=evaluated
             )
         cell = report.cell(args.task, TRAINED_ON)
         rows.append(
@@ -85,20 +91,13 @@ def main() -> None:
             }
         )
         print(
-            f"{args.task} {args.config} {steps:6d} steps: {cell.successes}/{cell.trials} "
+            f"{args.task} {run.name} {steps:6d} steps: {cell.successes}/{cell.trials} "
             f"({rows[-1]['train_minutes']:.1f} min of training)",
             flush=True,
         )
-    result = {
-        "task": args.task,
-        "config": args.config,
-        "dataset": args.dataset,
-        "batch_size": args.batch_size,
-        "total_steps": args.steps,
-        "checkpoints": rows,
-    }
+    result = {"task": args.task, "run": str(run), "trials": args.trials, "checkpoints": rows}
     args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / f"train_steps_{args.task}_{args.config}.json"
+    path = args.out / f"train_steps_{args.task}_{run.name}.json"
     path.write_text(json.dumps(result, indent=2) + "\n")
 
 
