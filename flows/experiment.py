@@ -36,7 +36,7 @@ def tables(
         typer.Option(help="Table 2's arms besides the Panda ('none': Table 1 only; default: all)"),
     ] = None,
     demos: Annotated[int | None, typer.Option(help="demos per task (default: the paper's)")] = None,
-    steps: Annotated[int, typer.Option(help="training steps of every policy")] = 3000,
+    steps: Annotated[int, typer.Option(help="training steps of every policy")] = 2500,
     batch_size: int = 64,
     preset: Annotated[str, typer.Option(help="policy preset: cpu | published")] = "cpu",
     trials: Annotated[int, typer.Option(help="seeded evaluation trials per cell")] = 30,

@@ -174,7 +174,7 @@ class TablesParams(_Params):
     )
     demos: int | None = Field(default=None, ge=1, description="demos per task (default: the paper's)")
     preset: str = "cpu"
-    steps: int = Field(default=3000, ge=1)
+    steps: int = Field(default=2500, ge=1, description="training steps of every policy")
     batch_size: int = Field(default=64, ge=1)
     trials: int = Field(default=30, ge=1)
     seed: int = Field(default=0, description="evaluation seed (trial i resets with seed + i)")

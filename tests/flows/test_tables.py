@@ -69,7 +69,7 @@ def test_recorded_cells_are_the_json_layout_and_the_markdown_shows_them_beside_t
 
 
 def test_a_cell_is_redone_only_when_its_settings_changed() -> None:
-    params = TablesParams(tasks=["Lift"], configs=["W-DP3", "G-DP3"], arms=["UR5e"], demos=50)
+    params = TablesParams(tasks=["Lift"], configs=["W-DP3", "G-DP3"], arms=["UR5e"], demos=50, steps=3000)
     done = TablesFile(
         table1={"Lift": {"W-DP3": _cell(), "G-DP3": _cell(steps=8000)}},
         table2={"Lift": {"Panda": _cell()}},
