@@ -10,7 +10,9 @@
 #
 # Lane A: Lift, PickPlaceCan, then NutAssemblySquare's W-DP3 (and its Table 2 arms); lane B: CloseDrawer,
 # Stack, then NutAssemblySquare's G-DP3 and W-IDP3 (the lanes wait for each other's collection of it).
-# Extra arguments of every lane's command come from $TABLES_ARGS (e.g. "--steps 3000").
+# The run keeps its datasets, checkpoints, cached task results, Prefect database and logs under
+# $TABLES_RUN_DIR (default runs/tables). Extra arguments of every lane's command come from $TABLES_ARGS
+# (e.g. "--steps 3000").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -22,7 +24,7 @@ read -r -a EXTRA <<< "${TABLES_ARGS:-}"
 mkdir -p "$LOGS"
 
 lane_commands() {
-  local common=("$UMIGEN" experiment tables --work-dir "$RUN" "${EXTRA[@]}")
+  local common=("$UMIGEN" experiment tables --work-dir "$RUN" --results "$PWD/$RUN/results" "${EXTRA[@]}")
   case "$1" in
     a) echo "${common[*]} --tasks Lift,PickPlaceCan && ${common[*]} --tasks NutAssemblySquare --configs W-DP3" ;;
     b) echo "${common[*]} --tasks CloseDrawer,Stack && ${common[*]} --tasks NutAssemblySquare --configs G-DP3,W-IDP3" ;;
