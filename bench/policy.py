@@ -1,6 +1,6 @@
 """DP3 on this CPU: training step before/after, where it goes, processes × threads, inference, loader.
 
-    python bench/policy.py [--threads 1] [--quick] [--no-malloc-tuning]
+    python bench/policy.py [--threads 1] [--quick] [--published] [--no-malloc-tuning]
 
 Re-executes itself with glibc's malloc tuned (``umigen.policy.runtime``) unless ``--no-malloc-tuning``.
 Every figure is the median of several runs after warm-up; before and after run interleaved, round by
@@ -10,12 +10,13 @@ round, in the same process. Printed:
    loop, an EMA rebuilding its parameter lists and making two passes, amax pooling) and after (what
    ``umigen.policy.train`` runs: fused AdamW, the EMA's kept lists and one ``lerp``, max pooling); its
    arithmetic (torch's flop counter) against a plain matrix product's rate; where the step goes
-   (memory-loader batch, encoder, UNet, optimiser, EMA); the ``published`` preset's step;
+   (memory-loader batch, encoder, UNet, optimiser, EMA); with ``--published`` the ``published``
+   preset's step (it holds ~5 GB: tuned glibc keeps it until the process ends);
 2. training throughput of the whole machine: one process with 1 thread, one with 2, two processes
    with 1 thread each at once (separate processes, interleaved rounds);
 3. inference latency per action chunk (batch 1) of the DP3 ``cpu`` preset at 5 and 10 DDIM steps
    against the unoptimised path (stock convolutions, FiLM recomputed every step), of the iDP3 ``cpu``
-   preset (512 points) and of DP3 ``published``;
+   preset (512 points) and (``--published``) of DP3 ``published``;
 4. loader: one batch of 64 windows from memory and from Lance, per-row ``take`` against one batched
    ``take``, and how many batches the loader makes while one training step runs.
 """
@@ -299,7 +300,7 @@ def training_figures(args: argparse.Namespace, r: int) -> float:
         parts = step_parts_s(data, r)
     listed = ", ".join(f"{name} {1e3 * t:.1f} ms" for name, t in parts.items())
     print(f"   where it goes (measured apart): {listed}; sum {sum(parts.values()):.3f} s")
-    if not args.quick:
+    if args.published:
         pub_step = train_step_s("published", 3)
         print(
             f"   published  [512,1024,2048]  {pub_step:7.3f} s/step ({pub_step / after:.1f}x the cpu preset)"
@@ -310,7 +311,8 @@ def training_figures(args: argparse.Namespace, r: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--quick", action="store_true", help="fewer repeats, no published training step")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    parser.add_argument("--published", action="store_true", help="also the published preset (~5 GB)")
     parser.add_argument("--no-malloc-tuning", action="store_true")
     parser.add_argument("--worker", type=int, metavar="STEPS", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -340,8 +342,9 @@ def main() -> None:
         idp3 = inference_ms("cpu", 5, 5 * r, name="idp3")
         print(f"   {threads} thread(s): idp3 cpu 5 steps {idp3:6.1f} ms")
     torch.set_num_threads(args.threads)
-    pub = inference_ms("published", 10, r)
-    print(f"   published 10 steps ({args.threads} threads): {pub:7.1f} ms")
+    if args.published:
+        pub = inference_ms("published", 10, r)
+        print(f"   published 10 steps ({args.threads} threads): {pub:7.1f} ms")
 
     print("\n4. loader (batch 64 windows of 2 obs + 16 actions, 1024 → 512 points)")
     with tempfile.TemporaryDirectory() as tmp:

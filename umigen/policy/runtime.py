@@ -7,10 +7,16 @@ glibc reads them once, at process start, so a command that trains calls
 ``reexec_with_malloc_tuning()`` first thing: it re-executes the same command line with the variables
 set (``umigen train`` and ``bench/policy.py`` do). Setting them in the shell works too:
 ``MALLOC_MMAP_MAX_=0 MALLOC_TRIM_THRESHOLD_=100000000000 python -m ...``.
+
+The price: a tuned process never gives freed memory back by itself, so one that trains after other
+large work (a collection's episodes, in ``umigen experiment tables``) would keep that work's peak for
+good. ``release_freed_memory`` hands it back (glibc's ``malloc_trim``); ``train`` calls it before and
+after training.
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import sys
 
@@ -29,3 +35,9 @@ def reexec_with_malloc_tuning() -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], {**os.environ, **MALLOC_ENV})
+
+
+def release_freed_memory() -> None:
+    """Return the memory this process has freed to the system (``malloc_trim``; a no-op untuned)."""
+    if malloc_tuned():
+        ctypes.CDLL("libc.so.6").malloc_trim(0)

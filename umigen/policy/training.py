@@ -37,7 +37,7 @@ from umigen.policy.common.ema import EMA
 from umigen.policy.constants import CONFIG_FILE, PRETRAINED_DIR, TRAIN_LOG_FILE
 from umigen.policy.data import TrainingData
 from umigen.policy.factory import make_policy, make_processor
-from umigen.policy.runtime import malloc_tuned
+from umigen.policy.runtime import malloc_tuned, release_freed_memory
 
 log = logging.getLogger(__name__)
 
@@ -131,7 +131,16 @@ def train_step(
 def train(config: TrainConfig, storage_options: dict[str, str] | None = None) -> Path:
     """Train ``config.policy`` on ``config.dataset`` for ``config.steps`` steps; returns the final
     checkpoint directory (``<out_dir>/checkpoints/<steps:06d>``). ``storage_options``: Lance's
-    object-store options for a remote dataset (credentials, endpoint), never saved."""
+    object-store options for a remote dataset (credentials, endpoint), never saved. Memory freed
+    before and by the training goes back to the system (``runtime.release_freed_memory``)."""
+    release_freed_memory()
+    try:
+        return _train(config, storage_options)
+    finally:
+        release_freed_memory()
+
+
+def _train(config: TrainConfig, storage_options: dict[str, str] | None) -> Path:
     began = time.perf_counter()
     if config.num_threads:
         torch.set_num_threads(config.num_threads)
