@@ -16,6 +16,7 @@ from typing import Annotated
 import typer
 
 from flows.cli_support import Progress, Session, user_errors
+from flows.cli_viz import viz_app
 
 app = typer.Typer(
     help="UMIGen: handheld sessions → calibrated episodes → generated demos (DemoGen + VAO) → Lance datasets"
@@ -30,6 +31,7 @@ data_app = typer.Typer(
 sim_app = typer.Typer(help="Simulation: scripted-expert episodes.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
 app.add_typer(sim_app, name="sim")
+app.add_typer(viz_app, name="viz")
 
 Out = Annotated[str, typer.Option("--out", "-o", help="dataset URI: a folder or s3://bucket/prefix")]
 Tag = Annotated[str | None, typer.Option(help="readable name of the resulting dataset version")]

@@ -18,4 +18,4 @@ fi
 [ -x .venv/bin/python ] || python3 -m venv .venv
 PIP=(.venv/bin/python -m pip install -q --disable-pip-version-check)
 .venv/bin/python -c "import torch" 2>/dev/null || "${PIP[@]}" torch==2.13.0
-"${PIP[@]}" -e ".[policy,sim,scale,dev]"
+"${PIP[@]}" -e ".[policy,sim,scale,viz,rerun,dev]"

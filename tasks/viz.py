@@ -1,0 +1,132 @@
+"""Pictures of a dataset's episodes (``umigen viz``, and the flows' artifacts): read the episode, find
+the spec that made it (or was given), and lay out its frames for ``umigen.viz``.
+
+A generated episode is shown beside its source frame: the source coloured by segment with its object
+boxes, the generated frame's points coloured by the segment they came from, what VAO removed in grey,
+the placed boxes and the camera frustum; beneath, the stages and the gripper opening over time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from schemas.episode import Episode
+from schemas.errors import InputError
+from storage import list_versions, read_episode
+from storage.read import DatasetRef
+from umigen.viz import FrameLayers, Timeline, render_figure
+from umigen.viz.canvas import View, fitted_view
+from umigen.viz.episode_view import episode_frame, timeline, variant_frame
+
+DEFAULT_FPS = 10.0
+PANEL_SIZE = (480, 360)
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeScene:
+    """What the pictures of one episode show: panels per frame (one, or source and generated), the
+    timeline and the frame rate."""
+
+    title: str
+    length: int
+    fps: float
+    timeline: Timeline
+    panels: object  # Callable[[int], list[FrameLayers]]
+
+    def layers(self, t: int) -> list[FrameLayers]:
+        return self.panels(t)
+
+    def view(self, frames: list[int]) -> View:
+        """One view fitting ``frames``' points, so a video's camera does not jump."""
+        pts = np.concatenate([p.extent_points() for t in frames for p in self.layers(t)])
+        return fitted_view(pts, *PANEL_SIZE)
+
+    def figure(self, t: int, view: View) -> Image.Image:
+        panels = self.layers(t)
+        return render_figure(panels, t, self.timeline, PANEL_SIZE, [view] * len(panels))
+
+
+def frame_rate(ep: Episode) -> float:
+    """Frames per second from the episode's timestamps (median step), else ``DEFAULT_FPS``."""
+    if ep.timestamp_s is None or ep.length < 2:
+        return DEFAULT_FPS
+    step = float(np.median(np.diff(ep.timestamp_s)))
+    return 1.0 / step if step > 0 else DEFAULT_FPS
+
+
+def specs_of(ref: str) -> list[Path]:
+    """Spec files named by the lineage of the dataset's versions up to ``ref``'s, newest first (those
+    still on disk)."""
+    parsed = DatasetRef.parse(ref)
+    out: list[Path] = []
+    for v in reversed(list_versions(parsed.uri)):
+        if isinstance(parsed.version, int) and v.version > parsed.version:
+            continue
+        for path in json.loads(v.lineage.get("specs", "[]")):
+            if Path(path).is_file() and Path(path) not in out:
+                out.append(Path(path))
+    return out
+
+
+def _spec_for(ref: str, ep: Episode, spec: Path | None) -> Path | None:
+    """The given spec, or the lineage's spec whose name prefixes a generated episode's id."""
+    if spec is not None or not ep.meta.lineage.generated:
+        return spec
+    from umigen.generation.job import read_spec
+
+    for path in specs_of(ref):
+        name = read_spec(path).name
+        if ep.meta.episode_id.startswith(f"{name}-{ep.meta.lineage.source_episode_id}-"):
+            return path
+    return None
+
+
+def episode_scene(ref: str, episode_id: str, spec: Path | None = None) -> EpisodeScene:
+    """The scene of ``episode_id`` in dataset version ``ref``; with a spec (given, or found in the
+    lineage for a generated episode) coloured by segment, else by the cloud's own colours."""
+    try:
+        ep = read_episode(ref, episode_id)
+    except KeyError as err:
+        raise InputError(ref, "--episode", str(err.args[0]).rsplit(": ", 1)[-1]) from None
+    spec_path = _spec_for(ref, ep, spec)
+    fps = frame_rate(ep)
+    if spec_path is None:
+        return EpisodeScene(
+            episode_id, ep.length, fps, timeline(ep), lambda t: [episode_frame(ep, t, title=episode_id)]
+        )
+    from tasks.generate import load_job
+    from umigen.viz import generation_view as gv
+
+    job = load_job(spec_path)
+    lin = ep.meta.lineage
+    try:
+        i = gv.source_index(job, lin.source_episode_id if lin.generated else episode_id)
+    except KeyError as err:
+        raise InputError(spec_path, "source", str(err.args[0])) from None
+    src = job.sources[i].episode
+    labels = gv.source_labels(job, i)
+    boxes = gv.object_boxes(job, i)
+    line = timeline(src, job.annotations[i])
+    src_title = f"source {src.meta.episode_id}"
+    if not lin.generated:
+        return EpisodeScene(
+            episode_id, ep.length, fps, line, lambda t: [episode_frame(ep, t, labels, boxes, src_title)]
+        )
+    moved = gv.variant_points(job, i, lin.placement_id, lin.perturbation_id)
+    placed = gv.object_boxes(job, i, ep.meta.placement)
+    gen_title = f"{episode_id}" + (" (grey: removed by VAO)" if lin.vao else "")
+
+    def panels(t: int) -> list[FrameLayers]:
+        return [
+            episode_frame(src, t, labels, boxes, src_title),
+            variant_frame(
+                moved.xyz, moved.labels, moved.real, moved.visible, ep, t, moved.T_base_cam, placed, gen_title
+            ),
+        ]
+
+    return EpisodeScene(episode_id, min(ep.length, src.length), fps, line, panels)
