@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
 from PIL import Image
@@ -13,11 +10,11 @@ from typer.testing import CliRunner
 from flows.cli import app
 from schemas.policy import EvalCell, EvalReport
 from storage import read_episode
+from tasks.viz import PANEL_SIZE
 from umigen.viz.grid import GRID_COLOUR
 from umigen.viz.heatmap import rate_colour
 from umigen.viz.palette import FRUSTUM, OBJECT_COLOURS, REMOVED, ROBOT_COLOUR, STATIC_COLOUR
 from umigen.viz.render import TIMELINE_PX
-from tasks.viz import PANEL_SIZE
 
 
 def run(*args: str) -> str:
