@@ -130,3 +130,92 @@ def episode_scene(ref: str, episode_id: str, spec: Path | None = None) -> Episod
         ]
 
     return EpisodeScene(episode_id, min(ep.length, src.length), fps, line, panels)
+
+
+@dataclasses.dataclass(frozen=True)
+class Written:
+    """What a ``write_*`` call wrote: each file and a line saying what it holds."""
+
+    lines: list[str]
+
+
+def _parent(path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def write_episode_pictures(
+    scene: EpisodeScene,
+    out: Path,
+    frame: int | None = None,
+    step: int = 1,
+    ply: Path | None = None,
+    rerun: Path | None = None,
+) -> Written:
+    """``out`` (.png: frame ``frame``, default the middle one; .gif/.mp4: every ``step``-th frame), and
+    optionally the frame's last panel as ``ply`` and every ``step``-th frame as a rerun ``rerun`` file.
+    Missing parent folders are created."""
+    from umigen.viz.files import write_ply, write_rerun
+    from umigen.viz.video import VIDEO_SUFFIXES, write_video
+
+    if step < 1:
+        raise InputError("<command line>", "--step", "must be at least 1")
+    t = scene.length // 2 if frame is None else frame
+    if not 0 <= t < scene.length:
+        raise InputError("<command line>", "--frame", f"{t} outside 0..{scene.length - 1}")
+    suffix = out.suffix.lower()
+    if suffix not in (".png", *VIDEO_SUFFIXES):
+        raise InputError(out, "--out", f"expected .png, .gif or .mp4, got {suffix or 'no suffix'}")
+    frames = list(range(0, scene.length, step))
+    view = scene.view([frames[0], t, frames[-1]])
+    if suffix == ".png":
+        scene.figure(t, view).save(_parent(out))
+        lines = [f"{out}: {scene.title}, frame {t}"]
+    else:
+        write_video(_parent(out), [scene.figure(f, view) for f in frames], scene.fps / step)
+        lines = [f"{out}: {scene.title}, {len(frames)} frames"]
+    if ply is not None:
+        last = scene.layers(t)[-1]
+        write_ply(_parent(ply), last.points, last.colours)
+        lines.append(f"{ply}: frame {t}, {len(last.points)} points")
+    if rerun is not None:
+        layers = [scene.layers(f)[-1] for f in frames]
+        write_rerun(_parent(rerun), layers, scene.timeline, scene.fps / step, scene.title)
+        lines.append(f"{rerun}: {len(frames)} frames (open with: rerun {rerun})")
+    return Written(lines)
+
+
+def write_box_picking(ref: str, episode_id: str, out: Path, frame: int = 0) -> Written:
+    """The box-picking grids of one frame (its own colours) to ``out``; the line gives the cloud's
+    bounds on each axis."""
+    from umigen.viz.grid import box_picking_figure
+
+    try:
+        ep = read_episode(ref, episode_id)
+    except KeyError as err:
+        raise InputError(ref, "--episode", str(err.args[0]).rsplit(": ", 1)[-1]) from None
+    if not 0 <= frame < ep.length:
+        raise InputError("<command line>", "--frame", f"{frame} outside 0..{ep.length - 1}")
+    m = int(ep.point_count[frame])
+    xyz, rgb = ep.point_cloud[frame, :m, :3], ep.point_cloud[frame, :m, 3:].clip(0, 255).astype(np.uint8)
+    box_picking_figure(xyz, rgb, f"{episode_id} frame {frame}: base frame, metres").save(_parent(out))
+    lo, hi = xyz.min(axis=0), xyz.max(axis=0)
+    ranges = "  ".join(f"{a} {lo[i]:+.3f}..{hi[i]:+.3f}" for i, a in enumerate("xyz"))
+    return Written([f"{out}: {m} points, {ranges} m"])
+
+
+def write_heatmap(report: Path, out: Path) -> Written:
+    """The success heatmap of an ``eval_report.json``."""
+    from pydantic import ValidationError
+
+    from schemas.policy import EvalReport
+    from umigen.viz.heatmap import success_heatmap
+
+    if not report.is_file():
+        raise InputError(report, "<file>", "evaluation report not found")
+    try:
+        parsed = EvalReport.model_validate_json(report.read_text())
+    except ValidationError as err:
+        raise InputError.from_validation(report, err) from None
+    success_heatmap(parsed, f"{parsed.policy}: {parsed.checkpoint}").save(_parent(out))
+    return Written([f"{out}: {len(parsed.tasks)} tasks × {len(parsed.robots)} robots"])
