@@ -15,6 +15,7 @@ from typing import Annotated
 
 import typer
 
+from flows import cli_data
 from flows.cli_support import Progress, Session, user_errors
 from flows.cli_viz import viz_app
 
@@ -26,12 +27,14 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 data_app = typer.Typer(
-    help="Inspect and edit datasets: versions, tags, show, diff, export, restore.", no_args_is_help=True
+    help="Inspect and edit datasets: versions, tags, show, diff, query, lineage, export, import, restore.",
+    no_args_is_help=True,
 )
 sim_app = typer.Typer(help="Simulation: scripted-expert episodes.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
 app.add_typer(sim_app, name="sim")
 app.add_typer(viz_app, name="viz")
+cli_data.register(data_app)
 
 Out = Annotated[str, typer.Option("--out", "-o", help="dataset URI: a folder or s3://bucket/prefix")]
 Tag = Annotated[str | None, typer.Option(help="readable name of the resulting dataset version")]
@@ -493,20 +496,6 @@ def data_diff(
             typer.echo(f"- {eid}")
         for eid, fields in d.changed.items():
             typer.echo(f"~ {eid}\t{','.join(fields)}")
-
-
-@data_app.command("export")
-def data_export(
-    ref: Annotated[str, typer.Argument(help="URI, URI@<version> or URI@<tag>")],
-    out: Annotated[Path, typer.Argument(help="DP3 zarr to write")],
-    episode: Annotated[list[str] | None, typer.Option(help="episode id (repeat; default: all)")] = None,
-) -> None:
-    """Export a dataset version as a DP3 / DemoGen zarr (DESIGN.md §4.3)."""
-    with user_errors(ValueError):
-        from tasks.export import export_dp3
-
-        path, n = export_dp3(ref, out, episode or None)
-    typer.echo(f"{path}: {n} episodes")
 
 
 @data_app.command("restore")

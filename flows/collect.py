@@ -15,7 +15,7 @@ from flows import artifacts
 from flows.events import emit_session_collected
 from flows.models import CollectParams, CollectResult
 from tasks.caching import bind, code_version, episode_hash, fingerprint, remembering_hashes
-from tasks.ingest import INGEST_CODE, IngestOptions, ingest_session
+from tasks.ingest import INGEST_CODE, IngestOptions, calibration_record, ingest_session
 from tasks.materialise import commit_episodes
 
 
@@ -39,7 +39,8 @@ def collect(params: CollectParams) -> CollectResult:
             default_tag=f"{name}-{fingerprint([episode_hash(e) for e in episodes])[:8]}",
             lineage={
                 "flow": "collect",
-                "sessions": json.dumps([s.name for s in sessions]),
+                "sessions": json.dumps([str(s) for s in sessions]),
+                "calibrations": json.dumps({str(s): calibration_record(s, calibration) for s in sessions}),
                 "code_version": code_version(INGEST_CODE),
             },
             flow_run_id=str(flow_run.id),

@@ -15,6 +15,15 @@ from umigen.io.session_folder import read_session
 INGEST_CODE = ("umigen.calibration", "umigen.io.session_folder", "umigen.io.csv_tables", "umigen.geometry")
 
 
+def calibration_record(session: Path, calibration: Path | None) -> dict[str, str | None]:
+    """The calibration file a session is ingested with (given, or its own) and its SHA-256 (first 16
+    hex digits), for the commit's lineage."""
+    from tasks.lineage import file_hash
+
+    path = calibration or session / "calibration.yaml"
+    return {"path": str(path), "sha256": file_hash(path)}
+
+
 @task(name="ingest-session", task_run_name="ingest-{session.name}", **cached(code=INGEST_CODE))
 def ingest_session(
     session: Path, calibration: Path | None = None, options: IngestOptions | None = None

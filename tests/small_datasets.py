@@ -10,8 +10,10 @@ from pathlib import Path
 import yaml
 
 from storage import materialise
+from storage.write import content_hash
 from tasks.example import example_spec
 from tasks.generate import load_job
+from tasks.ingest import calibration_record
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.io.session_folder import read_session
 
@@ -37,7 +39,11 @@ def make_small_datasets(session: Path, root: Path, placements: int = 2) -> Small
         recorded,
         [episode],
         tag="collected",
-        lineage={"flow": "collect", "sessions": json.dumps([str(session)])},
+        lineage={
+            "flow": "collect",
+            "sessions": json.dumps([str(session)]),
+            "calibrations": json.dumps({str(session): calibration_record(session, None)}),
+        },
     )
     spec = example_spec(session, recorded, episode.meta.episode_id)
     spec = spec.model_copy(update={"placements": spec.placements[:placements], "points": POINTS})
@@ -51,7 +57,12 @@ def make_small_datasets(session: Path, root: Path, placements: int = 2) -> Small
         out,
         generated,
         tag="kiwi",
-        lineage={"flow": "generate", "specs": json.dumps([str(spec_path)]), "spec_hash": job.spec_hash},
+        lineage={
+            "flow": "generate",
+            "specs": json.dumps([str(spec_path)]),
+            "spec_hash": job.spec_hash,
+            "source_hashes": json.dumps({episode.meta.episode_id: content_hash(episode)}),
+        },
     )
     return SmallDatasets(
         recorded, out, spec_path, episode.meta.episode_id, [e.meta.episode_id for e in generated]

@@ -102,21 +102,44 @@ def dense_clouds(episode: Episode) -> np.ndarray:
     return np.take_along_axis(cloud, index[..., None], axis=1)
 
 
-def write_dp3_zarr(path: Path | str, episodes: Sequence[Episode]) -> Path:
-    """Write episodes in the DP3 layout (zarr format 2, ``data/state``), atomically (temp dir + rename).
+def cam_clouds(episode: Episode) -> np.ndarray:
+    """``point_cloud_cam`` (T, N, 6) padded like ``dense_clouds``; refused when none is stored."""
+    if episode.point_cloud_cam is None:
+        raise InputError(episode.meta.episode_id, "point_cloud_cam", "none stored: export with --frame base")
+    cam = Episode(
+        meta=episode.meta,
+        point_cloud=episode.point_cloud_cam,
+        agent_pos=episode.agent_pos,
+        action=episode.action,
+        point_count=episode.point_count,
+    )
+    return dense_clouds(cam)
+
+
+def write_dp3_zarr(
+    path: Path | str, episodes: Sequence[Episode], frame: str = "base", attrs: dict | None = None
+) -> Path:
+    """Write episodes in the DP3 layout (zarr format 2, ``data/state``), atomically (temp dir + rename;
+    missing parent folders are created), clouds in the ``base`` or the ``cam`` frame; ``attrs`` (and
+    the frame) go into the root group's attributes under ``umigen``.
 
     An existing ``path`` is replaced only if it is a DP3 zarr itself; anything else there is refused.
     """
     path = Path(path)
     if not episodes:
-        raise ValueError("no episodes to export")
+        raise InputError(path, "<out>", "no episodes to export")
+    if frame not in ("base", "cam"):
+        raise InputError("<command line>", "--frame", f"expected base or cam, got {frame!r}")
     if path.exists() and not _is_dp3_zarr(path):
         raise InputError(path, "<out>", "exists and is not a DP3 zarr: refusing to replace it")
+    clouds = np.concatenate([dense_clouds(e) if frame == "base" else cam_clouds(e) for e in episodes])
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     try:
         root = zarr.open_group(str(tmp / "z"), mode="w", zarr_format=2)
+        root.attrs["umigen"] = {"frame": frame, **(attrs or {})}
         data = root.require_group("data")
-        data["point_cloud"] = np.concatenate([dense_clouds(e) for e in episodes])
+        data["point_cloud"] = clouds
         data["state"] = np.concatenate([e.agent_pos for e in episodes])
         data["action"] = np.concatenate([e.action for e in episodes])
         root.require_group("meta")["episode_ends"] = np.cumsum([e.length for e in episodes]).astype(np.int64)
@@ -126,3 +149,11 @@ def write_dp3_zarr(path: Path | str, episodes: Sequence[Episode]) -> Path:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return path
+
+
+def umigen_attrs(path: Path | str) -> dict:
+    """The ``umigen`` attributes an export wrote into a DP3 zarr's root group (empty if none)."""
+    try:
+        return dict(zarr.open_group(str(path), mode="r").attrs.get("umigen", {}))
+    except (FileNotFoundError, ValueError, zarr.errors.BaseZarrError):
+        return {}
