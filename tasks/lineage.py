@@ -164,11 +164,11 @@ def _collect_parents(lin: dict[str, str]) -> list[Step]:
     for session in json.loads(lin.get("sessions", "[]")):
         folder = Path(session)
         step = Step("session", session, {"session.json": file_hash(folder / "session.json")})
-        cal = calibrations.get(session) or (
-            str(folder / "calibration.yaml") if folder.is_absolute() else None
-        )
+        cal = calibrations.get(session)
         if cal:
-            step.parents = [Step("calibration", cal, {"sha256": file_hash(Path(cal))})]
+            now = file_hash(Path(cal["path"]))
+            state = "unchanged" if now == cal["sha256"] else ("missing" if now is None else f"now {now}")
+            step.parents = [Step("calibration", cal["path"], {"sha256": cal["sha256"], "file": state})]
         out.append(step)
     return out
 
