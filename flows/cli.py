@@ -62,11 +62,15 @@ def _runner(runner: str, address: str | None, workers: int | None):
 
 @app.command()
 def ingest(
-    sessions: Annotated[list[Path], typer.Argument(help="session folder(s) (DESIGN.md §4.1)")],
+    sessions: Annotated[
+        list[Path], typer.Argument(help="session folder(s) or a RealSense .bag (docs/session.md)")
+    ],
     out: Out,
     calibration: Annotated[
         Path | None, typer.Option(help="calibration.yaml (default: each session's own)")
     ] = None,
+    gripper: Annotated[Path | None, typer.Option(help="a .bag's gripper.csv (timestamp_s,width_m)")] = None,
+    trim: Annotated[bool, typer.Option(help="a .bag: keep the frames the poses and gripper cover")] = False,
     tag: Tag = None,
     points: Annotated[int, typer.Option(help="points per frame")] = 4096,
     voxel_m: Annotated[float, typer.Option(help="voxel size of the thinning before FPS (m)")] = 0.004,
@@ -74,11 +78,14 @@ def ingest(
     results: Results = None,
     verbose: Verbose = False,
 ) -> None:
-    """Ingest session folder(s): calibrate to episodes and materialise them as one dataset version."""
+    """Ingest session folder(s) or a RealSense bag: calibrate to episodes and materialise them as one
+    dataset version. A bag becomes the session folder <bag stem>.session beside it."""
     session = Session(verbose)
     with user_errors():
+        from tasks.bag import sessions_of
         from tasks.checks import check_dataset_uri, check_distinct, check_session, check_tag_free
 
+        sessions = sessions_of(sessions, gripper, trim)
         check_dataset_uri(out)
         check_tag_free(out, tag)
         check_distinct(sessions, [check_session(s, calibration) for s in sessions], "session_id")
