@@ -1,10 +1,12 @@
 """Prefect artifacts of a run: fan-out progress, a table of what was generated, a markdown summary, the
-annotation generation used."""
+annotation generation used, pictures, and on failure the input at fault."""
 
 from __future__ import annotations
 
+import base64
+import contextlib
 import re
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 from uuid import UUID
 
@@ -16,6 +18,7 @@ from prefect.artifacts import (
 )
 
 from schemas.annotation import Annotation, AnnotationSet
+from schemas.errors import InputError
 
 
 class FanoutProgress:
@@ -59,3 +62,26 @@ def annotation(spec_name: str, annotations: list[Annotation]) -> None:
         markdown="\n".join([*lines, "", "```json", text, "```", ""]),
         description=f"the annotation of spec {spec_name}",
     )
+
+
+def picture(key: str, title: str, png: bytes, caption: str = "") -> None:
+    """A markdown artifact showing one PNG (embedded, so the dashboard needs no file server)."""
+    data = base64.b64encode(png).decode("ascii")
+    markdown = f"# {title}\n\n![{title}](data:image/png;base64,{data})\n\n{caption}\n"
+    create_markdown_artifact(key=key, markdown=markdown, description=title)
+
+
+@contextlib.contextmanager
+def failure(key: str, what: str) -> Iterator[None]:
+    """On an error, a markdown artifact naming the input at fault (file, field, message for bad input),
+    then the error goes on."""
+    try:
+        yield
+    except Exception as err:
+        fields = (
+            {"input at fault": err.file, "field": err.field, "problem": err.message}
+            if isinstance(err, InputError)
+            else {"error": type(err).__name__, "problem": str(err).splitlines()[0] if str(err) else ""}
+        )
+        summary(key, f"{what} failed", fields)
+        raise

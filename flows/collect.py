@@ -21,7 +21,13 @@ from tasks.materialise import commit_episodes
 
 @flow(name="collect", persist_result=False)
 def collect(params: CollectParams) -> CollectResult:
-    """Ingest ``params.sessions`` and materialise their episodes into ``params.out``."""
+    """Ingest ``params.sessions`` and materialise their episodes into ``params.out``; on failure an
+    artifact names the input at fault."""
+    with artifacts.failure("collect-failure", "collect"):
+        return _collect(params)
+
+
+def _collect(params: CollectParams) -> CollectResult:
     ingest_t = bind(ingest_session, params.results)
     options = IngestOptions(points=params.points, voxel_m=params.voxel_m)
     sessions = [s.resolve() for s in params.sessions]
@@ -59,6 +65,16 @@ def collect(params: CollectParams) -> CollectResult:
             "written / unchanged": f"{written.episodes_written} / {written.episodes_unchanged}",
         },
     )
+    if written.episodes_written:
+        from tasks.viz import box_picking_png
+
+        ref = f"{params.out}@{written.frames_version}"
+        artifacts.picture(
+            "collect-boxes",
+            f"{ids[0]}: first frame on a grid",
+            box_picking_png(ref, ids[0]),
+            "Read object boxes (base frame, metres) off this grid for a generation spec's objects[].bbox.",
+        )
     return CollectResult(
         flow_run_id=str(flow_run.id),
         dataset=params.out,

@@ -21,6 +21,7 @@ from flows import artifacts
 from flows.models import GenerateParams, GenerateResult
 from tasks.caching import bind, code_version, fingerprint
 from tasks.generate import GENERATION_CODE, JobPlan, annotate, generate_branch, inputs_fingerprint
+from tasks.logs import fill
 from tasks.materialise import commit_episodes
 from tasks.progress import report
 
@@ -46,9 +47,38 @@ def lineage(plans: list[JobPlan]) -> dict[str, str]:
     }
 
 
+def vao_columns(spec, episodes: list) -> dict[str, object]:
+    """Points per generated frame of a branch: mean, fewest, and the mean as a share of ``points``."""
+    if not episodes:
+        return {"points mean": None, "points fewest": None, "VAO fill %": None}
+    mean, least = fill(episodes, spec.points)
+    return {
+        "points mean": round(mean * spec.points),
+        "points fewest": least,
+        "VAO fill %": round(100 * mean, 1) if spec.vao.enabled else None,
+    }
+
+
+def _pictures(out: str, version: int, episodes: list) -> None:
+    """The first and last generated episodes beside their source frames, as picture artifacts."""
+    from tasks.viz import episode_png
+
+    chosen = episodes[:1] if len(episodes) == 1 else [episodes[0], episodes[-1]]
+    for n, ep in enumerate(chosen):
+        eid = ep.meta.episode_id
+        caption = f"`{out}@{version}`: source frame (left) and generated frame (right); grey: removed by VAO"
+        artifacts.picture(f"generate-picture-{n}", f"{eid}", episode_png(f"{out}@{version}", eid), caption)
+
+
 @flow(name="generate", persist_result=False)
 def generate(params: GenerateParams) -> GenerateResult:
-    """Generate every spec's fan-out and materialise it into ``params.out`` as one commit."""
+    """Generate every spec's fan-out and materialise it into ``params.out`` as one commit; on failure
+    an artifact names the input at fault."""
+    with artifacts.failure("generate-failure", "generate"):
+        return _generate(params)
+
+
+def _generate(params: GenerateParams) -> GenerateResult:
     annotate_t, generate_t = bind(annotate, params.results), bind(generate_branch, params.results)
     specs = [s.resolve() for s in params.specs]
     plan_futures = [annotate_t.submit(s, inputs_fingerprint(s)) for s in specs]
@@ -84,12 +114,15 @@ def generate(params: GenerateParams) -> GenerateResult:
                 "placements": ",".join(map(str, b.placement_ids)),
                 "episodes": len(eps),
                 "frames": sum(e.length for e in eps),
+                **vao_columns(b.spec, eps),
                 "state": state,
             }
             for b, eps, state in done
         ],
-        "generated episodes by source and placement",
+        "generated episodes by source and placement, with VAO's points per frame",
     )
+    if params.pictures and written.episodes_written and episodes:
+        _pictures(params.out, written.frames_version, episodes)
     cached = sum(state == "Cached" for _, _, state in done)
     result = GenerateResult(
         flow_run_id=str(flow_run.id),

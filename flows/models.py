@@ -53,6 +53,7 @@ class GenerateParams(_Params):
         ge=1,
         description="group placements with few perturbations into tasks of this many episodes",
     )
+    pictures: bool = Field(default=True, description="attach source-vs-generated pictures to the run")
 
 
 class GenerateResult(BaseModel):

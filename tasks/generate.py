@@ -26,6 +26,7 @@ from schemas.generation import GenerationSpec
 from storage import read_episodes
 from storage.write import content_hash, stored_hashes
 from tasks.caching import cached, code_digest, fingerprint
+from tasks.logs import generated_line, say, timed
 from umigen import generation
 from umigen.generation import GenerationJob
 from umigen.generation.job import read_spec, spec_hash, variant_hash, write_annotations
@@ -176,6 +177,11 @@ def annotate(spec_path: Path, inputs: str) -> JobPlan:
     """Load and check the job of ``spec_path`` (``inputs``: its ``inputs_fingerprint``, for the key)."""
     job = load_job(spec_path)
     hashes = _remember(job)
+    spec = job.spec
+    say(
+        f"annotate {spec.name}: {len(job.sources)} source episode(s) × {len(spec.placements)} placements × "
+        f"{spec.perturbations.count} perturbation(s) = {job.num_episodes} episodes to generate"
+    )
     return JobPlan(
         spec_path=str(spec_path),
         spec=job.spec,
@@ -201,4 +207,8 @@ def generate_branch(branch: Branch) -> list[Episode]:
     """The generated episodes of one source episode × its placements (all their perturbations)."""
     job = job_of(branch)
     variants = [v for v in job.variants if v.placement_id in branch.placement_ids]
-    return job.generate(branch.source_index, variants)
+    with timed() as clock:
+        episodes = job.generate(branch.source_index, variants)
+    spec = branch.spec
+    say(generated_line(branch.name, episodes, spec.points, spec.vao.enabled, clock["s"]))
+    return episodes

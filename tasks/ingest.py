@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from prefect import task
 
 from schemas.episode import Episode
 from tasks.caching import cached
+from tasks.logs import say, timed
 from tasks.progress import report
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.io.session_folder import read_session
@@ -31,6 +33,17 @@ def ingest_session(
     """The calibrated episode of ``session`` (calibration: ``calibration`` or the session's own)."""
     rec = read_session(session, calibration)
     step = f"ingest {session.name}"
-    return calibrate_session(
-        rec, None, options or IngestOptions(), progress=lambda i: report(step, i, rec.num_frames)
+    options = options or IngestOptions()
+    with timed() as clock:
+        episode = calibrate_session(rec, None, options, progress=lambda i: report(step, i, rec.num_frames))
+    holes = depth_holes(rec)
+    say(
+        f"ingest {session.name}: {episode.length} frames, depth holes {100 * holes:.0f} % (median), "
+        f"{options.points} points, {clock['s']:.1f} s"
     )
+    return episode
+
+
+def depth_holes(rec, every: int = 10) -> float:
+    """Median fraction of pixels without depth, over every ``every``-th frame."""
+    return float(np.median([np.mean(rec.depth_m(i) == 0) for i in range(0, rec.num_frames, every)]))

@@ -18,6 +18,7 @@ from schemas.episode import Episode
 from storage import MaterialiseResult, materialise
 from storage.write import stored_hashes
 from tasks.caching import bind, cached, episode_hash, remembering_hashes
+from tasks.logs import say
 
 
 def dataset_holds(inputs: dict[str, Any]) -> bool:
@@ -47,7 +48,7 @@ def materialise_episodes(
 ) -> MaterialiseResult:
     """Write ``episodes`` to the dataset at ``uri`` in one commit per table (``storage.materialise``)."""
     hashes = {e.meta.episode_id: episode_hash(e) for e in episodes}
-    return materialise(
+    written = materialise(
         uri,
         episodes,
         tag=tag,
@@ -56,6 +57,11 @@ def materialise_episodes(
         flow_run_id=flow_run_id,
         hashes=hashes,
     )
+    say(
+        f"{uri}@{written.frames_version} (tag {written.tag}): {written.episodes_written} episodes written, "
+        f"{written.episodes_unchanged} unchanged, {written.frame_rows_written:,} frame rows"
+    )
+    return written
 
 
 @dataclasses.dataclass(frozen=True)

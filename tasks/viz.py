@@ -219,3 +219,30 @@ def write_heatmap(report: Path, out: Path) -> Written:
         raise InputError.from_validation(report, err) from None
     success_heatmap(parsed, f"{parsed.policy}: {parsed.checkpoint}").save(_parent(out))
     return Written([f"{out}: {len(parsed.tasks)} tasks × {len(parsed.robots)} robots"])
+
+
+def png_bytes(image: Image.Image) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def episode_png(ref: str, episode_id: str, frame: int | None = None) -> bytes:
+    """One frame's figure (default: the middle one) of ``episode_id`` as PNG bytes."""
+    scene = episode_scene(ref, episode_id)
+    t = scene.length // 2 if frame is None else frame
+    return png_bytes(scene.figure(t, scene.view([0, t, scene.length - 1])))
+
+
+def box_picking_png(ref: str, episode_id: str) -> bytes:
+    """The box-picking grids of an episode's first frame as PNG bytes."""
+    from umigen.viz.grid import box_picking_figure
+
+    ep = read_episode(ref, episode_id)
+    m = int(ep.point_count[0])
+    rgb = ep.point_cloud[0, :m, 3:].clip(0, 255).astype(np.uint8)
+    return png_bytes(
+        box_picking_figure(ep.point_cloud[0, :m, :3], rgb, f"{episode_id} frame 0: base frame, metres")
+    )

@@ -79,12 +79,21 @@ def run_artifacts(flow_run_id: str) -> dict:
 def test_the_run_leaves_progress_table_and_summary_artifacts(first_run):
     r = first_run["result"]
     by_key = run_artifacts(r["flow_run_id"])
-    assert set(by_key) == {"generate-fanout", "generated-episodes", "generate-summary", "annotation-toy"}
+    pictures = {"generate-picture-0", "generate-picture-1"}
+    assert set(by_key) == {
+        "generate-fanout",
+        "generated-episodes",
+        "generate-summary",
+        "annotation-toy",
+        *pictures,
+    }
+    assert all("](data:image/png;base64," in by_key[k].data for k in pictures)
     assert by_key["generate-fanout"].type == "progress" and by_key["generate-fanout"].data == 100.0
     table = by_key["generated-episodes"]
     rows = json.loads(table.data) if isinstance(table.data, str) else table.data
     assert table.type == "table"
     assert len(rows) == r["branches"] and sum(row["episodes"] for row in rows) == r["episodes"]
+    assert {"points mean", "points fewest", "VAO fill %"} <= set(rows[0])
     summary = by_key["generate-summary"]
     assert summary.type == "markdown"
     assert f"{first_run['out']}@{r['version']}" in summary.data and r["tag"] in summary.data
@@ -217,3 +226,24 @@ w._merge = merge
     assert len(ids) == len(set(ids)) == 2 * n
     assert {i.split("-")[0] for i in ids} == {"a", "b"}
     assert open_frames(out).count_rows() == 2 * n * LENGTH
+
+
+def test_each_task_run_logs_in_a_line_what_it_did(first_run):
+    import re
+
+    from prefect.client.orchestration import get_client
+    from prefect.client.schemas.filters import LogFilter, LogFilterFlowRunId
+
+    flt = LogFilter(flow_run_id=LogFilterFlowRunId(any_=[first_run["result"]["flow_run_id"]]))
+    with get_client(sync_client=True) as client:
+        messages = [log.message for log in client.read_logs(log_filter=flt)]
+    n = len(SOURCE_IDS) * PER_SOURCE
+    assert (
+        f"annotate toy: 2 source episode(s) × {len(PLACEMENTS)} placements × 9 perturbation(s) = "
+        f"{n} episodes to generate" in messages
+    )
+    assert any(re.fullmatch(r"toy-0-p\d+: 9 episodes, [\d,]+ frames, \d+\.\d s", m) for m in messages)
+    assert any(
+        re.fullmatch(rf".*/ds@1 \(tag toy-\w+\): {n} episodes written, 0 unchanged, [\d,]+ frame rows", m)
+        for m in messages
+    )
