@@ -136,7 +136,7 @@ def annotate(
 
 @app.command()
 def generate(
-    specs: Annotated[list[Path], typer.Argument(help="generation spec(s), YAML (DESIGN.md §5)")],
+    specs: Annotated[list[Path], typer.Argument(help="generation spec(s), YAML (docs/spec.md)")],
     out: Out,
     runner: Runner = "thread",
     address: Address = None,

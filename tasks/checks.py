@@ -17,7 +17,11 @@ def check_session(session: Path, calibration: Path | None) -> str:
 
     rec = read_session(session, calibration)
     if rec.calibration is None:
-        raise InputError(session / rec.files.calibration, "<file>", "no calibration: give --calibration FILE")
+        raise InputError(
+            session / rec.files.calibration,
+            "<file>",
+            "no calibration: give --calibration FILE (docs/session.md)",
+        )
     return rec.manifest.session_id
 
 

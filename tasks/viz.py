@@ -167,11 +167,11 @@ def write_episode_pictures(
     if suffix not in (".png", *VIDEO_SUFFIXES):
         raise InputError(out, "--out", f"expected .png, .gif or .mp4, got {suffix or 'no suffix'}")
     frames = list(range(0, scene.length, step))
-    view = scene.view([frames[0], t, frames[-1]])
     if suffix == ".png":
-        scene.figure(t, view).save(_parent(out))
+        scene.figure(t, scene.view([t])).save(_parent(out))
         lines = [f"{out}: {scene.title}, frame {t}"]
     else:
+        view = scene.view([frames[0], t, frames[-1]])  # one view for every frame: the camera holds still
         write_video(_parent(out), [scene.figure(f, view) for f in frames], scene.fps / step)
         lines = [f"{out}: {scene.title}, {len(frames)} frames"]
     if ply is not None:
@@ -233,7 +233,7 @@ def episode_png(ref: str, episode_id: str, frame: int | None = None) -> bytes:
     """One frame's figure (default: the middle one) of ``episode_id`` as PNG bytes."""
     scene = episode_scene(ref, episode_id)
     t = scene.length // 2 if frame is None else frame
-    return png_bytes(scene.figure(t, scene.view([0, t, scene.length - 1])))
+    return png_bytes(scene.figure(t, scene.view([t])))
 
 
 def box_picking_png(ref: str, episode_id: str) -> bytes:

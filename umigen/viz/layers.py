@@ -70,8 +70,9 @@ class FrameLayers:
     title: str = ""
 
     def extent_points(self) -> np.ndarray:
-        """The points a view should fit (kept and removed)."""
-        return np.concatenate([self.points, self.removed]) if len(self.removed) else self.points
+        """The points a view should fit: kept, removed, and the boxes' corners."""
+        corners = [b.edges().reshape(-1, 3) for b in self.boxes]
+        return np.concatenate([self.points, self.removed.reshape(-1, 3), *corners])
 
 
 @dataclasses.dataclass(frozen=True)
