@@ -6,7 +6,10 @@ from pathlib import Path
 
 import pytest
 
+from tests.prefect_harness import prefect_api, pytest_sessionfinish
 from umigen.example import make_example_sessions
+
+__all__ = ["prefect_api", "pytest_sessionfinish"]
 
 SMALL = {"width": 160, "height": 120}
 
