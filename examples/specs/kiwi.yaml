@@ -22,7 +22,7 @@ rest: static                     # unlabelled points: static (the scene stays pu
                                  # | robot (they move with the end-effector; DemoGen's fixed camera) [robot]
 gripper_box_cam: [[-0.0732, 0.0273, 0.2224], [0.0467, 0.0697, 0.308]]
                                  # with rest: static, the CAMERA-frame box holding the gripper's own
-                                 # fingers (they move with the camera) [none]
+                                 # fingers (they move with the camera) [found in the source]
 
 objects:                         # axis-aligned boxes over the source's first frames (umigen viz boxes)
   - name: object                 # letters, digits, _ and -
@@ -34,12 +34,16 @@ objects:                         # axis-aligned boxes over the source's first fr
 
 stages:                          # consecutive frame ranges; each ends before `until`; the last runs to the end
   - {kind: motion, until: 9}     # free-space motion: replanned to join the moved skills
-  - {kind: skill, object: object, until: 20, grasp: 16}   # moves with its object; grasp: the frame the gripper closes
+  - {kind: skill, object: object, until: 20, contact: grasp, grasp: 16}
+                                 # moves with its object; contact: grasp | push [grasp if the gripper
+                                 # closes here]; grasp: the frame it closes, release: the frame it opens
+                                 # again [both from the gripper signal]
   - {kind: motion, until: 27}
   - {kind: skill, object: target}
 
 placements:                      # per source episode, one generated demo per entry (before perturbation):
-                                 # object name -> [dx, dy, dz] or [dx, dy, dz, yaw_rad] (yaw about the box centre)
+                                 # object name -> [dx, dy, dz] or [dx, dy, dz, yaw_rad] (yaw about the box
+                                 # centre), or an absolute spot {at: [x, y(, z(, yaw_rad))]} of its box centre
   - {object: [0.05, 0.0, 0.0], target: [0.0, 0.03, 0.0]}
   - {object: [0.0354, 0.0354, 0.0], target: [-0.0212, 0.0212, 0.0]}
   - {object: [0.0, 0.05, 0.0], target: [-0.03, 0.0, 0.0]}
@@ -47,11 +51,12 @@ placements:                      # per source episode, one generated demo per en
   - {object: [-0.05, 0.0, 0.0], target: [0.0, -0.03, 0.0]}
   - {object: [-0.0354, -0.0354, 0.0], target: [0.0212, -0.0212, 0.0]}
   - {object: [0.0, -0.05, 0.0], target: [0.03, 0.0, 0.0]}
-  - {object: [0.0354, -0.0354, 0.0], target: [0.0212, 0.0212, 0.0]}
+  - {object: {at: [0.5874, -0.1706]}, target: [0.0212, 0.0212, 0.0]}   # the kiwi's box centre at x, y
 
 perturbations:
   count: 9                       # 1 (the placement itself) | 9 (a 3x3 xy grid around it) [1]
   spacing_m: 0.015               # grid spacing [0.015]
+  objects: [object]              # the objects the grid shifts [the manipulated ones]
 
 replan: linear                   # linear | stepwise (DemoGen's 0.015 m z-steps, xy first) [linear]
 points: 1024                     # points per generated frame [1024]
@@ -63,9 +68,9 @@ vao:                             # visibility-aware optimisation [off]
   # intrinsics: {width: 640, height: 480, fx: 600, fy: 600, cx: 320, cy: 240}   # [the source's]
   depth_range_m: [0.25, 1.0]     # depth the camera sees, metres [0.1, 2.0]
   occlusion: none                # none | zbuffer (also drop points hidden behind nearer ones) [none]
-  zbuffer_cell_px: 4             # zbuffer cell, pixels [4]
+  zbuffer_cell_px: 1             # smallest zbuffer cell, pixels (sized from the cloud's density) [1]
   zbuffer_margin_m: 0.01         # how far behind the nearest point is hidden [0.01]
-  fill: none                     # none | fused (also offer what other source frames saw) [none]
+  fill: none                     # none | fused (also offer what other source frames saw; needs zbuffer) [none]
   sampler: exact                 # exact (FPS on the visible points) | voxel (FPS after a voxel thinning) [exact]
   voxel_m: 0.004                 # voxel size of the voxel sampler [0.004]
 

@@ -8,9 +8,8 @@ import dataclasses
 
 import numpy as np
 
-from schemas.annotation import Box
 from umigen.generation.job import GenerationJob
-from umigen.generation.segments import segment_labels
+from umigen.generation.segments import OBJECT, segment_labels
 from umigen.generation.vao import visible_points
 from umigen.generation.variants import object_motion
 from umigen.geometry import invert, pose7_to_matrix
@@ -19,10 +18,12 @@ from umigen.viz.palette import object_colour
 
 
 def source_labels(job: GenerationJob, source_index: int) -> np.ndarray:
-    """(T, N) int8 segment labels of the job's source episode (robot 0, static 1, object k: 2 + k)."""
-    spec = job.spec
-    grip = Box.from_corners(spec.gripper_box_cam) if spec.gripper_box_cam else None
-    return segment_labels(job.annotations[source_index], job.sources[source_index], spec.rest, grip)
+    """(T, N) int8 labels of the job's source episode for colouring: robot 0, static 1, object k 2 + k
+    (an object at rest and after its release alike)."""
+    ann = job.annotations[source_index]
+    labels = segment_labels(ann, job.sources[source_index], job.spec.rest)
+    k = len(ann.objects)
+    return np.where(labels >= OBJECT, OBJECT + (labels - OBJECT) % k, labels).astype(np.int8)
 
 
 def source_index(job: GenerationJob, episode_id: str) -> int:
@@ -94,7 +95,12 @@ def variant_points(
             m = int(src.point_count[t])
             p_cam = xyz[t, :m] @ T_cam_base[t, :3, :3].T + T_cam_base[t, :3, 3]
             idx = visible_points(
-                p_cam, intrinsics, vao.depth_range_m, vao.occlusion, vao.zbuffer_cell_px, vao.zbuffer_margin_m
+                p_cam,
+                intrinsics,
+                vao.depth_range_m,
+                vao.occlusion,
+                min_cell_px=vao.zbuffer_cell_px,
+                margin_m=vao.zbuffer_margin_m,
             )
             visible[t, idx] = True
     return VariantPoints(moved.point_cloud[..., :3], labels, real, visible, T_base_cam)
