@@ -34,7 +34,7 @@ def data_export(
         if target is None:
             raise InputError("<command line>", "--out", "required: the folder to write")
         path, n = export_dataset(ref, target, format, frame, episode or None, fps)
-    typer.echo(f"{path}: {n} episodes ({format}, {frame} frame)")
+    typer.echo(f"{path} ({format}, {frame} frame): {n} episodes")
 
 
 def data_import(
