@@ -110,7 +110,7 @@ def ingest(
 
 @app.command()
 def annotate(
-    spec: Annotated[Path, typer.Argument(help="generation spec, YAML (DESIGN.md §5)")],
+    spec: Annotated[Path, typer.Argument(help="generation spec, YAML (docs/spec.md)")],
     out: Annotated[
         Path, typer.Option("--out", "-o", help="annotation file to write (JSON; a spec's annotation: {file})")
     ],
