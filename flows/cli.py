@@ -15,9 +15,10 @@ from typing import Annotated
 
 import typer
 
-from flows import field_cli
+from flows import cli_data, field_cli
 from flows.cli_support import Progress, Results, Session, Verbose, user_errors
 from flows.cli_support import names as _names
+from flows.cli_viz import viz_app
 from flows.experiment import experiment_app
 
 app = typer.Typer(
@@ -28,13 +29,16 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 data_app = typer.Typer(
-    help="Inspect and edit datasets: versions, tags, show, diff, export, restore, check.",
+    help="Inspect and edit datasets: versions, tags, show, diff, query, lineage, export, import, restore, "
+    "check.",
     no_args_is_help=True,
 )
 sim_app = typer.Typer(help="Simulation: scripted-expert episodes.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
 app.add_typer(sim_app, name="sim")
 app.add_typer(experiment_app, name="experiment")
+app.add_typer(viz_app, name="viz")
+cli_data.register(data_app)
 
 Out = Annotated[str, typer.Option("--out", "-o", help="dataset URI: a folder or s3://bucket/prefix")]
 Tag = Annotated[str | None, typer.Option(help="readable name of the resulting dataset version")]
@@ -60,11 +64,15 @@ def _runner(runner: str, address: str | None, workers: int | None):
 
 @app.command()
 def ingest(
-    sessions: Annotated[list[Path], typer.Argument(help="session folder(s) (DESIGN.md §4.1)")],
+    sessions: Annotated[
+        list[Path], typer.Argument(help="session folder(s) or a RealSense .bag (docs/session.md)")
+    ],
     out: Out,
     calibration: Annotated[
         Path | None, typer.Option(help="calibration.yaml (default: each session's own)")
     ] = None,
+    gripper: Annotated[Path | None, typer.Option(help="a .bag's gripper.csv (timestamp_s,width_m)")] = None,
+    trim: Annotated[bool, typer.Option(help="a .bag: keep the frames the poses and gripper cover")] = False,
     tag: Tag = None,
     points: Annotated[int, typer.Option(help="points per frame")] = 4096,
     voxel_m: Annotated[float, typer.Option(help="voxel size of the thinning before FPS (m)")] = 0.004,
@@ -75,12 +83,15 @@ def ingest(
     results: Results = None,
     verbose: Verbose = False,
 ) -> None:
-    """Ingest session folder(s): check their health, calibrate to episodes and materialise them as one
-    dataset version."""
+    """Ingest session folder(s) or a RealSense bag: check their health, calibrate to episodes and
+    materialise them as one dataset version. A bag becomes the session folder <bag stem>.session beside
+    it."""
     session = Session(verbose)
     with user_errors():
+        from tasks.bag import sessions_of
         from tasks.checks import check_dataset_uri, check_distinct, check_session, check_tag_free
 
+        sessions = sessions_of(sessions, gripper, trim)
         check_dataset_uri(out)
         check_tag_free(out, tag)
         check_distinct(sessions, [check_session(s, calibration) for s in sessions], "session_id")
@@ -111,7 +122,7 @@ def ingest(
 
 @app.command()
 def annotate(
-    spec: Annotated[Path, typer.Argument(help="generation spec, YAML (DESIGN.md §5)")],
+    spec: Annotated[Path, typer.Argument(help="generation spec, YAML (docs/spec.md)")],
     out: Annotated[
         Path, typer.Option("--out", "-o", help="annotation file to write (JSON; a spec's annotation: {file})")
     ],
@@ -137,7 +148,7 @@ def annotate(
 
 @app.command()
 def generate(
-    specs: Annotated[list[Path], typer.Argument(help="generation spec(s), YAML (DESIGN.md §5)")],
+    specs: Annotated[list[Path], typer.Argument(help="generation spec(s), YAML (docs/spec.md)")],
     out: Out,
     runner: Runner = "thread",
     address: Address = None,
@@ -508,20 +519,6 @@ def data_diff(
             typer.echo(f"- {eid}")
         for eid, fields in d.changed.items():
             typer.echo(f"~ {eid}\t{','.join(fields)}")
-
-
-@data_app.command("export")
-def data_export(
-    ref: Annotated[str, typer.Argument(help="URI, URI@<version> or URI@<tag>")],
-    out: Annotated[Path, typer.Argument(help="DP3 zarr to write")],
-    episode: Annotated[list[str] | None, typer.Option(help="episode id (repeat; default: all)")] = None,
-) -> None:
-    """Export a dataset version as a DP3 / DemoGen zarr (DESIGN.md §4.3)."""
-    with user_errors(ValueError):
-        from tasks.export import export_dp3
-
-        path, n = export_dp3(ref, out, episode or None)
-    typer.echo(f"{path}: {n} episodes")
 
 
 @data_app.command("restore")

@@ -5,7 +5,7 @@ Each session's health report (``umigen.health``) is attached to the run as a mar
 failing session stops the flow before anything is written unless ``allow_unhealthy``. After the
 commit, each session emits ``umigen.session.collected`` (flows.events), which the
 collection-triggered deployment (deploy/) reacts to. A session's calibration file is named in the
-commit's lineage by its SHA-256 (``calibrations``: episode id -> hash).
+commit's lineage by its SHA-256 (``calibrations``: session folder -> {path, sha256}).
 """
 
 from __future__ import annotations
@@ -21,13 +21,19 @@ from flows.models import CollectParams, CollectResult
 from flows.runtime import claim_run
 from tasks.caching import bind, code_version, episode_hash, fingerprint, remembering_hashes
 from tasks.health import check_session_health, refuse_unhealthy
-from tasks.ingest import IngestOptions, calibration_sha256, ingest_session
+from tasks.ingest import IngestOptions, calibration_record, ingest_session
 from tasks.materialise import commit_episodes
 
 
 @flow(name="collect", persist_result=False)
 def collect(params: CollectParams) -> CollectResult:
-    """Ingest ``params.sessions`` and materialise their episodes into ``params.out``."""
+    """Ingest ``params.sessions`` and materialise their episodes into ``params.out``; on failure an
+    artifact names the input at fault."""
+    with artifacts.failure("collect-failure", "collect"):
+        return _collect(params)
+
+
+def _collect(params: CollectParams) -> CollectResult:
     claim_run()
     ingest_t = bind(ingest_session, params.results)
     options = IngestOptions(points=params.points, voxel_m=params.voxel_m)
@@ -56,12 +62,9 @@ def collect(params: CollectParams) -> CollectResult:
             default_tag=f"{name}-{fingerprint([episode_hash(e) for e in episodes])[:8]}",
             lineage={
                 "flow": "collect",
-                "sessions": json.dumps([s.name for s in sessions]),
+                "sessions": json.dumps([str(s) for s in sessions]),
+                "calibrations": json.dumps({str(s): calibration_record(s, calibration) for s in sessions}),
                 "code_version": code_version(ingest_session),
-                "calibrations": json.dumps(
-                    {eid: calibration_sha256(s, calibration) for eid, s in zip(ids, sessions, strict=True)},
-                    sort_keys=True,
-                ),
             },
             flow_run_id=str(flow_run.id),
         ).result
@@ -79,6 +82,16 @@ def collect(params: CollectParams) -> CollectResult:
             "written / unchanged": f"{written.episodes_written} / {written.episodes_unchanged}",
         },
     )
+    if written.episodes_written:
+        from tasks.viz import box_picking_png
+
+        ref = f"{params.out}@{written.frames_version}"
+        artifacts.picture(
+            "collect-boxes",
+            f"{ids[0]}: first frame on a grid",
+            box_picking_png(ref, ids[0]),
+            "Read object boxes (base frame, metres) off this grid for a generation spec's objects[].bbox.",
+        )
     return CollectResult(
         flow_run_id=str(flow_run.id),
         dataset=params.out,

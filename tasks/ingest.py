@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from prefect import task
 
 from schemas.episode import Episode
 from tasks.caching import cached, code_digest
+from tasks.logs import say, timed
 from tasks.progress import report
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.io.file_hash import file_sha256
@@ -19,6 +21,13 @@ def warm_up() -> None:
     code_digest(__name__)
 
 
+def calibration_record(session: Path, calibration: Path | None = None) -> dict[str, str]:
+    """The calibration file ``session`` is ingested with (``calibration``, else its own) and its SHA-256,
+    for the commit's lineage."""
+    path = Path(calibration) if calibration else Path(session) / read_manifest(Path(session))[1].calibration
+    return {"path": str(path), "sha256": file_sha256(path)}
+
+
 @task(name="ingest-session", task_run_name="ingest-{session.name}", **cached())
 def ingest_session(
     session: Path, calibration: Path | None = None, options: IngestOptions | None = None
@@ -26,13 +35,17 @@ def ingest_session(
     """The calibrated episode of ``session`` (calibration: ``calibration`` or the session's own)."""
     rec = read_session(session, calibration)
     step = f"ingest {session.name}"
-    return calibrate_session(
-        rec, None, options or IngestOptions(), progress=lambda i: report(step, i, rec.num_frames)
+    options = options or IngestOptions()
+    with timed() as clock:
+        episode = calibrate_session(rec, None, options, progress=lambda i: report(step, i, rec.num_frames))
+    holes = depth_holes(rec)
+    say(
+        f"ingest {session.name}: {episode.length} frames, depth holes {100 * holes:.0f} % (median), "
+        f"{options.points} points, {clock['s']:.1f} s"
     )
+    return episode
 
 
-def calibration_sha256(session: Path, calibration: Path | None = None) -> str:
-    """SHA-256 of the calibration file ``session`` is ingested with (``calibration``, else its own)."""
-    if calibration is None:
-        calibration = Path(session) / read_manifest(Path(session))[1].calibration
-    return file_sha256(calibration)
+def depth_holes(rec, every: int = 10) -> float:
+    """Median fraction of pixels without depth, over every ``every``-th frame."""
+    return float(np.median([np.mean(rec.depth_m(i) == 0) for i in range(0, rec.num_frames, every)]))

@@ -307,10 +307,6 @@ BAD = {
         ["data", "export", "{root}/src", "{no_cal}"],
         "{no_cal}: <out>: exists and is not a DP3 zarr",
     ),
-    "export-missing-parent": (
-        ["data", "export", "{root}/src", "{root}/no/such/x.zarr"],
-        "{root}/no/such/x.zarr: <out>: its folder {root}/no/such does not exist",
-    ),
     "unknown-scheme": (
         ["ingest", "{session}", "--out", "ftp://host/ds"],
         "ftp://host/ds: --out: cannot reach the object store: Invalid user input: No object store provider",

@@ -83,7 +83,10 @@ def test_ingest_goes_on_when_told_and_attaches_the_report(offset, prefect_api, t
         "# Session health: umigen-example-seed0-demo0 — FAIL"
     )
     lineage = list_versions(out)[-1].lineage
-    assert json.loads(lineage["calibrations"]) == {r.episode_ids[0]: file_sha256(offset / "calibration.yaml")}
+    calibration = offset / "calibration.yaml"
+    assert json.loads(lineage["calibrations"]) == {
+        str(offset.resolve()): {"path": str(calibration.resolve()), "sha256": file_sha256(calibration)}
+    }
 
 
 def test_calibrate_solves_and_keeps_the_rest_from_an_older_file(clean, tmp_path):
