@@ -16,13 +16,16 @@ prints the ratio to both floors.
 
 Run: ``MUJOCO_GL=egl .venv/bin/python bench/sim_generated.py [--tasks Lift PickPlaceCan]
 [--robots Panda UR5e Kinova3 IIWA] [--sources 2] [--placements 4] [--workers 2] [--record]``;
-``--record`` rewrites ``docs/results/sim_generated.md`` with the table.
+``--record`` writes each task × arm's rows to ``docs/results/sim_generated.json`` as soon as they are
+measured (a re-run with ``--record`` skips the pairs recorded at the same settings, so an interrupted
+run goes on where it stopped) and renders ``docs/results/sim_generated.md`` from it.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import platform
 import subprocess
 import sys
@@ -45,6 +48,7 @@ UNSEEN_GOAL = 0.03
 NN_GOAL_RATIO = 1.5
 POINTS = 512
 RECORD = ROOT / "docs" / "results" / "sim_generated.md"
+RECORD_JSON = RECORD.with_suffix(".json")
 
 
 def collect(task: str, robot: str, sources: int) -> list:
@@ -61,40 +65,36 @@ def fidelity(results: list[ReplayResult]) -> tuple[float, float, float, float]:
     return success, nn, unseen, resampled
 
 
-def rows(tasks: list[str], robots: list[str], n_sources: int, n_placements: int, workers: int) -> list[dict]:
-    pairs = [(t, r) for t in tasks for r in robots]
-    collected = run_jobs(collect, [(t, r, n_sources) for t, r in pairs], workers)
-    sources, generated = [], []
+def rows(task: str, robot: str, n_sources: int, n_placements: int, workers: int) -> list[dict]:
+    """The rows of one task × arm: the recorded floor, then each VAO variant."""
+    (sources,) = run_jobs(collect, [(task, robot, n_sources)], 1)
     with tempfile.TemporaryDirectory() as d:
-        for (task, robot), src in zip(pairs, collected, strict=True):
-            sources += src
-            placements = random_placements(task, n_placements)
-            generated += generate_from(src, Path(d) / f"{task}-{robot}", placements, tuple(VAO_VARIANTS))
+        generated = generate_from(
+            sources, Path(d) / f"{task}-{robot}", random_placements(task, n_placements), tuple(VAO_VARIANTS)
+        )
     by_id = {s.meta.episode_id: s for s in sources}
     results = replay_parallel(sources + generated, by_id, workers=workers)
-    groups: dict[tuple[str, str, str], list[ReplayResult]] = {}
+    groups: dict[str, list[ReplayResult]] = {}
     for e, r in zip(sources + generated, results, strict=True):
-        variant = vao_variant(e) if e.meta.lineage.generated else "recorded"
-        groups.setdefault((e.meta.task, e.meta.embodiment, variant), []).append(r)
+        groups.setdefault(vao_variant(e) if e.meta.lineage.generated else "recorded", []).append(r)
+    _, floor, floor_unseen, resampled = fidelity(groups["recorded"])
     out = []
-    for task, robot in pairs:
-        _, floor, floor_unseen, resampled = fidelity(groups[(task, robot, "recorded")])
-        for variant in ("recorded", *VAO_VARIANTS):
-            success, nn, unseen, _ = fidelity(groups[(task, robot, variant)])
-            out.append(
-                {
-                    "task": task,
-                    "robot": robot,
-                    "variant": variant,
-                    "n": len(groups[(task, robot, variant)]),
-                    "success": success,
-                    "nn_mm": nn,
-                    "floor_mm": floor,
-                    "resampled_mm": resampled,
-                    "unseen": unseen,
-                    "floor_unseen": floor_unseen,
-                }
-            )
+    for variant in ("recorded", *VAO_VARIANTS):
+        success, nn, unseen, _ = fidelity(groups[variant])
+        out.append(
+            {
+                "task": task,
+                "robot": robot,
+                "variant": variant,
+                "n": len(groups[variant]),
+                "success": success,
+                "nn_mm": nn,
+                "floor_mm": floor,
+                "resampled_mm": resampled,
+                "unseen": unseen,
+                "floor_unseen": floor_unseen,
+            }
+        )
     return out
 
 
@@ -118,24 +118,56 @@ def table(found: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def record(text: str, args: argparse.Namespace, wall_s: float) -> None:
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    RECORD.write_text(
+def settings(args: argparse.Namespace) -> dict:
+    return {"sources": args.sources, "placements": args.placements, "points": POINTS}
+
+
+def recorded_pairs(args: argparse.Namespace) -> dict[str, dict]:
+    """``task/robot`` -> its record (rows, commit, date, minutes) measured at ``args``' settings."""
+    if not RECORD_JSON.is_file():
+        return {}
+    found = json.loads(RECORD_JSON.read_text())
+    return found["pairs"] if found.get("settings") == settings(args) else {}
+
+
+def commit() -> str:
+    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    return out.stdout.strip()
+
+
+def record(pairs: dict[str, dict], args: argparse.Namespace) -> None:
+    """``pairs`` to the JSON record and its markdown (each written whole, then renamed over the old)."""
+    doc = {"settings": settings(args), "pairs": pairs}
+    write_atomic(RECORD_JSON, json.dumps(doc, indent=1) + "\n")
+    runs = sorted({(p["commit"], p["date"]) for p in pairs.values()})
+    minutes = sum(p["minutes"] for p in pairs.values())
+    found = [r for key in sorted(pairs) for r in pairs[key]["rows"]]
+    write_atomic(
+        RECORD,
         "# Generated wrist demos replayed in simulation: observation fidelity per VAO variant\n\n"
-        f"Produced by `bench/sim_generated.py --tasks {' '.join(args.tasks)} --robots {' '.join(args.robots)} "
-        f"--sources {args.sources} --placements {args.placements}` at commit {commit.stdout.strip()} on "
-        f"{datetime.date.today()} ({platform.machine()}, {platform.processor() or 'cpu'}, "
-        f"{wall_s / 60:.0f} min).\n\n"
+        f"Produced by `bench/sim_generated.py --record --sources {args.sources} --placements "
+        f"{args.placements}` (each task × arm recorded as it finishes) at commit(s) "
+        f"{', '.join(f'{c} ({d})' for c, d in runs)} on {platform.machine()} "
+        f"({platform.processor() or 'cpu'}), {minutes:.0f} min in all.\n\n"
         "Per task and arm, scripted-expert sources are generated anew with the manipulated object moved "
         "(`rest: static`, wrist camera, 512 points) once per VAO variant, and every episode is replayed "
         "with the object placed as its placement says. `nn`: symmetric mean nearest-neighbour distance "
         "between the generated wrist cloud and the one the simulator renders at the same frame; "
         "`unseen`: share of generated points the replayed camera could not see. `recorded` is the floor: "
-        "the sources themselves replayed as recorded. Variants: `off` (no VAO), `on` (the paper's crop to "
-        "the view), `zbuffer` (+ occlusion), `fused` (+ fill from the scene fused over the source's "
-        f"frames). Goal for the best variant: unseen ≤ {UNSEEN_GOAL:.0%} and nn ≤ {NN_GOAL_RATIO}× the "
-        "floor.\n\n```\n" + text + "\n```\n"
+        "the sources themselves replayed as recorded (the very view they recorded, sampled the same way); "
+        "`resampled` is the floor of any cloud made from other views: another farthest-point sample of "
+        "the rendered view. Variants: `off` (no VAO), `on` (the paper's crop to the view), `zbuffer` "
+        "(+ occlusion), `fused` (+ fill from the scene fused over the source's frames). Goal for the best "
+        f"variant: unseen ≤ {UNSEEN_GOAL:.0%} and nn ≤ {NN_GOAL_RATIO}× the floor.\n\n```\n"
+        + table(found)
+        + "\n```\n",
     )
+
+
+def write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
 
 
 def main() -> None:
@@ -145,13 +177,27 @@ def main() -> None:
     parser.add_argument("--sources", type=int, default=2)
     parser.add_argument("--placements", type=int, default=4)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--record", action="store_true", help=f"rewrite {RECORD.relative_to(ROOT)}")
+    parser.add_argument("--record", action="store_true", help=f"record into {RECORD.relative_to(ROOT)}")
     args = parser.parse_args()
-    start = time.perf_counter()
-    text = table(rows(args.tasks, args.robots, args.sources, args.placements, args.workers))
-    print(text)
-    if args.record:
-        record(text, args, time.perf_counter() - start)
+    pairs = recorded_pairs(args) if args.record else {}
+    for task in args.tasks:
+        for robot in args.robots:
+            key = f"{task}/{robot}"
+            if key in pairs:
+                print(f"{key}: recorded at {pairs[key]['commit']}, skipped")
+                continue
+            start = time.perf_counter()
+            found = rows(task, robot, args.sources, args.placements, args.workers)
+            print(table(found), flush=True)
+            if args.record:
+                minutes = (time.perf_counter() - start) / 60
+                pairs[key] = {
+                    "rows": found,
+                    "commit": commit(),
+                    "date": str(datetime.date.today()),
+                    "minutes": minutes,
+                }
+                record(pairs, args)
 
 
 if __name__ == "__main__":

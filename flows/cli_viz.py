@@ -28,7 +28,10 @@ def viz_episode(
     ref: Ref,
     episode: EpisodeId,
     out: Annotated[Path, typer.Option("--out", "-o", help="picture: .png, or .gif/.mp4 for a video")],
-    frame: Annotated[int | None, typer.Option(help="frame of a .png (default: the middle one)")] = None,
+    frame: Annotated[
+        list[int] | None,
+        typer.Option(help="frame of a .png (default: the middle one); repeat it to stack several"),
+    ] = None,
     step: Annotated[int, typer.Option(help="every step-th frame in a video")] = 1,
     spec: Annotated[
         Path | None, typer.Option(help="spec to colour segments by (default: a generated episode's own)")

@@ -147,42 +147,54 @@ def _parent(path: Path) -> Path:
 def write_episode_pictures(
     scene: EpisodeScene,
     out: Path,
-    frame: int | None = None,
+    frames: list[int] | None = None,
     step: int = 1,
     ply: Path | None = None,
     rerun: Path | None = None,
 ) -> Written:
-    """``out`` (.png: frame ``frame``, default the middle one; .gif/.mp4: every ``step``-th frame), and
-    optionally the frame's last panel as ``ply`` and every ``step``-th frame as a rerun ``rerun`` file.
-    Missing parent folders are created."""
+    """``out`` (.png: the figures of ``frames`` top to bottom in one view, default the middle frame;
+    .gif/.mp4: every ``step``-th frame), and optionally the first shown frame's last panel as ``ply``
+    and every ``step``-th frame as a rerun ``rerun`` file. Missing parent folders are created."""
     from umigen.viz.files import write_ply, write_rerun
     from umigen.viz.video import VIDEO_SUFFIXES, write_video
 
     if step < 1:
         raise InputError("<command line>", "--step", "must be at least 1")
-    t = scene.length // 2 if frame is None else frame
-    if not 0 <= t < scene.length:
-        raise InputError("<command line>", "--frame", f"{t} outside 0..{scene.length - 1}")
+    shown = frames or [scene.length // 2]
+    bad = [t for t in shown if not 0 <= t < scene.length]
+    if bad:
+        raise InputError("<command line>", "--frame", f"{bad[0]} outside 0..{scene.length - 1}")
     suffix = out.suffix.lower()
     if suffix not in (".png", *VIDEO_SUFFIXES):
         raise InputError(out, "--out", f"expected .png, .gif or .mp4, got {suffix or 'no suffix'}")
-    frames = list(range(0, scene.length, step))
+    every = list(range(0, scene.length, step))
     if suffix == ".png":
-        scene.figure(t, scene.view([t])).save(_parent(out))
-        lines = [f"{out}: {scene.title}, frame {t}"]
+        view = scene.view(shown)
+        stacked([scene.figure(t, view) for t in shown]).save(_parent(out))
+        lines = [f"{out}: {scene.title}, frame{'s' * (len(shown) > 1)} {', '.join(map(str, shown))}"]
     else:
-        view = scene.view([frames[0], t, frames[-1]])  # one view for every frame: the camera holds still
-        write_video(_parent(out), [scene.figure(f, view) for f in frames], scene.fps / step)
-        lines = [f"{out}: {scene.title}, {len(frames)} frames"]
+        view = scene.view([every[0], shown[0], every[-1]])  # one view for every frame: the camera holds still
+        write_video(_parent(out), [scene.figure(f, view) for f in every], scene.fps / step)
+        lines = [f"{out}: {scene.title}, {len(every)} frames"]
     if ply is not None:
-        last = scene.layers(t)[-1]
+        last = scene.layers(shown[0])[-1]
         write_ply(_parent(ply), last.points, last.colours)
-        lines.append(f"{ply}: frame {t}, {len(last.points)} points")
+        lines.append(f"{ply}: frame {shown[0]}, {len(last.points)} points")
     if rerun is not None:
-        layers = [scene.layers(f)[-1] for f in frames]
+        layers = [scene.layers(f)[-1] for f in every]
         write_rerun(_parent(rerun), layers, scene.timeline, scene.fps / step, scene.title)
-        lines.append(f"{rerun}: {len(frames)} frames (open with: rerun {rerun})")
+        lines.append(f"{rerun}: {len(every)} frames (open with: rerun {rerun})")
     return Written(lines)
+
+
+def stacked(figures: list[Image.Image]) -> Image.Image:
+    """``figures`` one below the other, on white."""
+    out = Image.new("RGB", (max(f.width for f in figures), sum(f.height for f in figures)), "white")
+    y = 0
+    for f in figures:
+        out.paste(f, (0, y))
+        y += f.height
+    return out
 
 
 def write_box_picking(ref: str, episode_id: str, out: Path, frame: int = 0) -> Written:

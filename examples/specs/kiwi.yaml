@@ -17,6 +17,7 @@ action:
   position: [0, 3]               # [0, 3]
   rotation6d: [3, 9]             # [none]
   kind: absolute                 # absolute (targets) | delta (steps, DP3's zarrs) [absolute]
+  tracking: fitted               # fitted (lead for a lagging controller) | none [fitted]
 
 rest: static                     # unlabelled points: static (the scene stays put; a wrist camera)
                                  # | robot (they move with the end-effector; DemoGen's fixed camera) [robot]
@@ -58,7 +59,8 @@ perturbations:
   spacing_m: 0.015               # grid spacing [0.015]
   objects: [object]              # the objects the grid shifts [the manipulated ones]
 
-replan: linear                   # linear | stepwise (DemoGen's 0.015 m z-steps, xy first) [linear]
+replan: linear                   # linear | stepwise (DemoGen's 0.015 m z-steps, xy first) | stepwise-reach
+                                 # | blend (the source's path and pace, shifted) [linear]
 points: 1024                     # points per generated frame [1024]
 
 vao:                             # visibility-aware optimisation [off]

@@ -55,6 +55,30 @@ def test_a_generated_episode_is_drawn_beside_its_source_with_segments_and_vao_re
     assert pixels_of(source, REMOVED) == 0
 
 
+def test_frames_given_several_times_are_stacked_in_one_view(small, tmp_path):
+    out = tmp_path / "release.png"
+    frames = ["2", "5", "9"]
+    said = run(
+        "viz",
+        "episode",
+        small.generated,
+        "--episode",
+        small.generated_ids[1],
+        "--out",
+        str(out),
+        *[a for f in frames for a in ("--frame", f)],
+    )
+    assert "frames 2, 5, 9" in said
+    image = Image.open(out)
+    figure_h = PANEL_SIZE[1] + TIMELINE_PX
+    assert image.size == (2 * PANEL_SIZE[0], 3 * figure_h)
+    for row in range(3):
+        generated = image.crop(
+            (PANEL_SIZE[0], row * figure_h, 2 * PANEL_SIZE[0], row * figure_h + PANEL_SIZE[1])
+        )
+        assert pixels_of(generated, STATIC_COLOUR) > 500  # each row is a whole figure
+
+
 def test_a_recorded_episode_without_a_spec_shows_its_own_colours(small, tmp_path):
     out = tmp_path / "rec.png"
     run("viz", "episode", small.recorded, "--episode", small.source_id, "--out", str(out))
