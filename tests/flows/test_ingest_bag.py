@@ -70,6 +70,7 @@ def ingest(bag: Path, *extra: str, api: str) -> subprocess.CompletedProcess:
         "--points",
         "256",
         "--no-events",
+        "--allow-unhealthy",  # the fixture's poses do not follow its depth motion (health: time offset, drift)
         *extra,
         api=api,
     )
@@ -80,6 +81,7 @@ def test_a_bag_with_a_gripper_log_is_ingested_as_a_session(bag, prefect_api):
     gripper = write_gripper(path.parent / "gripper.csv", depth_s[0] - 1, depth_s[-1] + 1)
     r = ingest(path, "--gripper", str(gripper), api=prefect_api)
     assert r.returncode == 0, r.stderr
+    assert "ingested although its health failed" in r.stdout + r.stderr
     (episode,) = read_episodes(str(path.parent / "ds"))
     assert episode.length == len(depth_s) and episode.meta.episode_id == "take1"
     session = path.parent / "take1.session"
@@ -98,6 +100,7 @@ def test_trim_keeps_the_frames_the_gripper_log_covers(bag, prefect_api):
     assert sorted(p.name for p in path.parent.iterdir()) == ["calibration.yaml", "gripper.csv", "take1.bag"]
     r = ingest(path, "--gripper", str(gripper), "--trim", api=prefect_api)
     assert r.returncode == 0, r.stderr
+    assert "ingested although its health failed" in r.stdout + r.stderr
     (episode,) = read_episodes(str(path.parent / "ds"))
     assert episode.length == 10
     np.testing.assert_allclose(episode.timestamp_s, depth_s[5:15], atol=1e-6)

@@ -54,6 +54,25 @@ def test_a_released_object_keeps_the_targets_motion_for_the_rest_of_the_episode(
     assert np.linalg.norm(last[CUBE, :2].mean(0) - last[TARGET, :2].mean(0)) < 0.01
 
 
+def test_grasp_and_release_are_judged_on_one_threshold_over_the_whole_signal():
+    """A signal whose range inside the skill stage differs from the episode's (a simulated gripper:
+    open at 0.079, holding the cube at 0.042, resting at 0.041 later) is not closed at a frame where the
+    stage's own mid-range alone would say so, so the release found after the grasp never precedes it."""
+    ep = synthetic_episode()
+    width = np.where((np.arange(LENGTH) >= GRASP) & (np.arange(LENGTH) < RELEASE), 0.042, 0.079)
+    width[GRASP] = 0.0602  # closed by the stage's range [0.042, 0.079], open by the episode's
+    width[RELEASE + 2 :] = 0.041
+    state = ep.agent_pos.copy()
+    state[:, -1] = width
+    ep = dataclasses.replace(ep, gripper=width.astype(np.float32), agent_pos=state)
+    spec = synthetic_spec()
+    stages = [dict(st) for st in spec.model_dump()["stages"]]
+    stages[1].pop("grasp")
+    _, ann = annotated(synthetic_spec(stages=stages), ep)
+    skill = ann.stages[1]
+    assert (skill.grasp_frame, skill.release_frame) == (GRASP + 1, RELEASE)
+
+
 def test_the_grippers_points_stay_fixed_in_the_camera_frame_without_a_box_in_the_spec():
     spec = synthetic_spec(points=600, placements=[PLACEMENT])
     assert spec.gripper_box_cam is None

@@ -12,7 +12,7 @@ from schemas.errors import InputError
 from schemas.generation import GenerationSpec, StageSpec
 from umigen.generation.segments import carries
 from umigen.generation.sources import SourceEpisode
-from umigen.segmentation.auto import closed_frames, gripper_events
+from umigen.segmentation.auto import closed_frames, closing_events
 from umigen.segmentation.boxes import in_box
 
 
@@ -98,7 +98,8 @@ def _contact(ep, st: StageSpec, start: int, end: int, spec_path: Path | str, i: 
     """How a ``rest: static`` skill on a manipulated object holds it: ``contact``, ``grasp_frame`` and
     ``release_frame`` of its ``Stage``. Given ones are kept; a missing grasp is the first frame of the
     stage the gripper is closed (none: a push), a missing release the first frame after the grasp it is
-    open again (none: carried to the end)."""
+    open again (none: carried to the end). Closed and open are judged on the whole episode's signal
+    range, so a grasp and its release are found by one threshold."""
     if st.contact == "push":
         return {"contact": "push"}
     grasp, release = st.grasp, st.release
@@ -111,7 +112,7 @@ def _contact(ep, st: StageSpec, start: int, end: int, spec_path: Path | str, i: 
                 "or contact: push for a skill that does not grasp",
             )
         try:
-            grasp = start + gripper_events(ep.gripper[start:end])[0]
+            grasp = start + closing_events(closed_frames(ep.gripper)[start:end])[0]
         except ValueError as err:
             if st.contact == "grasp":
                 raise InputError(

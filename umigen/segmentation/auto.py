@@ -50,7 +50,11 @@ def gripper_events(
     gripper: np.ndarray, closed_when: Literal["low", "high"] = "low"
 ) -> tuple[int, int | None]:
     """``(close, open)``: the first frame the gripper is closed after being open, then open again."""
-    closed = closed_frames(gripper, closed_when)
+    return closing_events(closed_frames(gripper, closed_when))
+
+
+def closing_events(closed: np.ndarray) -> tuple[int, int | None]:
+    """``gripper_events`` of a (T,) bool closed-state array."""
     first_open = int(np.argmax(~closed))
     if closed[first_open]:
         raise ValueError("the gripper is never open")
