@@ -70,7 +70,7 @@ def ingest(bag: Path, *extra: str, api: str) -> subprocess.CompletedProcess:
         "--points",
         "256",
         "--no-events",
-        "--allow-unhealthy",  # the fixture's poses do not follow its depth motion (health: time offset, drift)
+        "--allow-unhealthy",  # the fixture's poses do not follow its depth (health: time offset, drift)
         *extra,
         api=api,
     )
