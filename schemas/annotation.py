@@ -29,7 +29,7 @@ class Box(BaseModel):
 
     @classmethod
     def from_corners(cls, corners: list[list[float]]) -> Box:
-        return cls(min=tuple(corners[0]), max=tuple(corners[1]))
+        return cls.model_validate({"min": corners[0], "max": corners[1]})
 
 
 class ObjectLabel(BaseModel):

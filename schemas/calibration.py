@@ -4,10 +4,13 @@ of ``umigen calibrate``: a ChArUco board, the mount's CAD offsets.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.spatial.transform import Rotation
 
+from schemas.arrays import F64Array
 from schemas.bounds import check_depth_range
 from schemas.transform import Transform
 
@@ -20,7 +23,11 @@ def wrap_matrices(data: object, keys: tuple[str, ...]) -> object:
     wrapped into a ``Transform``'s fields."""
     if not isinstance(data, dict):
         return data
-    return {k: {"matrix": v} if k in keys and isinstance(v, list) else v for k, v in data.items()}
+    out = dict(cast("dict[str, object]", data))
+    for key in keys:
+        if isinstance(out.get(key), list):
+            out[key] = {"matrix": out[key]}
+    return out
 
 
 class Solve(BaseModel):
@@ -63,8 +70,8 @@ class Calibration(BaseModel):
             raise ValueError(f"solves: unknown transform {unknown[0]!r}, expected one of {list(TRANSFORMS)}")
         return self
 
-    def to_yaml_dict(self) -> dict:
-        out = {
+    def to_yaml_dict(self) -> dict[str, object]:
+        out: dict[str, object] = {
             "T_tracker_cam": self.T_tracker_cam.matrix,
             "T_base_odom": self.T_base_odom.matrix,
             "T_tracker_ee": self.T_tracker_ee.matrix,
@@ -118,7 +125,7 @@ class MountOffsets(BaseModel):
             raise ValueError("T_tracker_ee: give either T_tracker_ee or translation_m (+ rpy_deg), not both")
         return self
 
-    def as_array(self) -> np.ndarray:
+    def as_array(self) -> F64Array:
         """``T_tracker_ee`` (4, 4)."""
         if self.T_tracker_ee is not None:
             return self.T_tracker_ee.as_array()

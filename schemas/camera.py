@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.arrays import F64Array
 from schemas.bounds import MAX_FOCAL_PX, MAX_IMAGE_PX
 
 
@@ -20,7 +21,7 @@ class Intrinsics(BaseModel):
     cx: float = Field(ge=-MAX_IMAGE_PX, le=2 * MAX_IMAGE_PX, allow_inf_nan=False)
     cy: float = Field(ge=-MAX_IMAGE_PX, le=2 * MAX_IMAGE_PX, allow_inf_nan=False)
 
-    def K(self) -> np.ndarray:
+    def K(self) -> F64Array:
         """The (3, 3) float64 camera matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 

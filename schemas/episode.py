@@ -16,10 +16,13 @@ Shapes (T frames, N points per frame):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.arrays import F32Array, F64Array, I32Array
 from schemas.camera import Intrinsics
 from schemas.transform import Transform
 
@@ -59,39 +62,47 @@ class EpisodeMeta(BaseModel):
     )
 
 
-def _check(name: str, value: np.ndarray | None, shape: tuple, dtype: type, optional: bool) -> None:
+def _as_array(value: object) -> NDArray[Any] | None:
+    return cast("NDArray[Any]", value) if isinstance(value, np.ndarray) else None
+
+
+def _check(
+    name: str, value: object, shape: tuple[int | None, ...], dtype: type[np.generic], optional: bool
+) -> None:
     if value is None:
         if not optional:
             raise ValueError(f"Episode.{name} is required")
         return
-    if not isinstance(value, np.ndarray) or value.dtype != dtype:
-        got = getattr(value, "dtype", type(value).__name__)
+    array = _as_array(value)
+    if array is None or array.dtype != dtype:
+        got: object = getattr(value, "dtype", type(value).__name__)
         raise ValueError(f"Episode.{name} must be a {np.dtype(dtype).name} array, got {got}")
-    fits = value.ndim == len(shape) and all(
-        s is None or s == v for s, v in zip(shape, value.shape, strict=False)
+    fits = array.ndim == len(shape) and all(
+        s is None or s == v for s, v in zip(shape, array.shape, strict=False)
     )
     if not fits:
-        raise ValueError(f"Episode.{name} has shape {value.shape}, expected {shape}")
+        raise ValueError(f"Episode.{name} has shape {array.shape}, expected {shape}")
 
 
 @dataclass
 class Episode:
-    """Per-frame arrays of one episode plus its metadata; shapes are checked on construction."""
+    """Per-frame arrays of one episode plus its metadata; shapes and dtypes are checked on construction
+    (the annotations say what the check enforces)."""
 
     meta: EpisodeMeta
-    point_cloud: np.ndarray
-    agent_pos: np.ndarray
-    action: np.ndarray
-    point_count: np.ndarray | None = None
-    point_cloud_cam: np.ndarray | None = None
-    ee_pose: np.ndarray | None = None
-    cam_pose: np.ndarray | None = None
-    gripper: np.ndarray | None = None
-    timestamp_s: np.ndarray | None = None
-    extras: dict[str, np.ndarray] = field(default_factory=dict)
+    point_cloud: F32Array
+    agent_pos: F32Array
+    action: F32Array
+    point_count: I32Array | None = None
+    point_cloud_cam: F32Array | None = None
+    ee_pose: F32Array | None = None
+    cam_pose: F32Array | None = None
+    gripper: F32Array | None = None
+    timestamp_s: F64Array | None = None
+    extras: dict[str, NDArray[Any]] = field(default_factory=dict[str, "NDArray[Any]"])
 
     def __post_init__(self) -> None:
-        if not isinstance(self.point_cloud, np.ndarray) or self.point_cloud.ndim != 3:
+        if not isinstance(cast(object, self.point_cloud), np.ndarray) or self.point_cloud.ndim != 3:
             raise ValueError("Episode.point_cloud must be a (T, N, 6) array")
         T, N = self.point_cloud.shape[:2]
         if T == 0:

@@ -17,7 +17,7 @@ class InputError(ValueError):
         self.message = message
         super().__init__(f"{self.file}: {field}: {message}")
 
-    def __reduce__(self) -> tuple:
+    def __reduce__(self) -> tuple[type[InputError], tuple[str, str, str]]:
         """Pickle by the three parts (a Dask worker's error must unpickle in the flow's process)."""
         return (type(self), (self.file, self.field, self.message))
 

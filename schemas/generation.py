@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
-from typing import Any, Literal
+from collections.abc import Iterator, Sequence
+from typing import Any, Literal, cast
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -22,6 +22,10 @@ from schemas.transform import Transform
 
 Corners = list[list[float]]
 ReplanStyle = Literal["linear", "stepwise", "stepwise-reach", "blend"]
+Occlusion = Literal["none", "zbuffer"]
+"""VAO's occlusion test: none (frustum and depth range only) or a z-buffer of the moved cloud."""
+Rest = Literal["robot", "static"]
+"""What the source cloud's unboxed points are: the robot (moved with it, DemoGen) or the static scene."""
 
 
 class SourceSpec(BaseModel):
@@ -71,7 +75,9 @@ class ObjectSpec(BaseModel):
 
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_-]+$")
     role: Literal["manipulated", "target"]
-    bbox: list = Field(description="[[x0,y0,z0],[x1,y1,z1]] for every episode, or one such box per episode")
+    bbox: list[Any] = Field(
+        description="[[x0,y0,z0],[x1,y1,z1]] for every episode, or one such box per episode"
+    )
     yaw_rad: float | list[float] | None = Field(
         default=None,
         description="the object's yaw about base z in each source (one value, or one per episode); "
@@ -82,11 +88,11 @@ class ObjectSpec(BaseModel):
         """One box per source episode."""
         b = self.bbox
         if _is_corners(b):
-            return [b] * n_episodes
+            return [cast(Corners, b)] * n_episodes
         if all(_is_corners(x) for x in b):
             if len(b) != n_episodes:
                 raise ValueError(f"gives {len(b)} boxes for {n_episodes} source episodes")
-            return b
+            return cast(list[Corners], b)
         raise ValueError("must be [[x0,y0,z0],[x1,y1,z1]] or a list of such boxes, one per source episode")
 
     def yaws(self, n_episodes: int) -> list[float | None]:
@@ -100,10 +106,17 @@ class ObjectSpec(BaseModel):
 
 
 def _is_corners(b: object) -> bool:
+    if not isinstance(b, list):
+        return False
+    corners = cast("list[object]", b)
+    return len(corners) == 2 and all(_is_point(c) for c in corners)
+
+
+def _is_point(c: object) -> bool:
     return (
-        isinstance(b, list)
-        and len(b) == 2
-        and all(isinstance(c, list) and len(c) == 3 and all(isinstance(v, int | float) for v in c) for c in b)
+        isinstance(c, list)
+        and len(cast("list[object]", c)) == 3
+        and all(isinstance(v, int | float) for v in cast("list[object]", c))
     )
 
 
@@ -181,7 +194,7 @@ class CameraSpec(BaseModel):
     @classmethod
     def _wrap(cls, data: object) -> object:
         if isinstance(data, dict):
-            data = dict(data)
+            data = dict(cast("dict[str, object]", data))
             for key in ("T_ee_cam", "T_base_cam"):
                 if isinstance(data.get(key), list):
                     data[key] = {"matrix": data[key]}
@@ -203,7 +216,7 @@ class VaoSpec(BaseModel):
     intrinsics: Intrinsics | None = None
     camera: CameraSpec | None = None
     depth_range_m: tuple[float, float] = DEFAULT_DEPTH_RANGE_M
-    occlusion: Literal["none", "zbuffer"] = "none"
+    occlusion: Occlusion = "none"
     zbuffer_cell_px: int = Field(
         default=1,
         ge=1,
@@ -261,12 +274,12 @@ class GenerationSpec(BaseModel):
     episodes: list[int] | None = None
     state: DimsSpec = DimsSpec()
     action: ActionSpec = ActionSpec()
-    rest: Literal["robot", "static"] = "robot"
+    rest: Rest = "robot"
     gripper_box_cam: Corners | None = Field(
         default=None, description="rest: static — points in this camera-frame box are the gripper's own"
     )
-    objects: list[ObjectSpec] = Field(default_factory=list)
-    stages: list[StageSpec] = Field(default_factory=list)
+    objects: list[ObjectSpec] = Field(default_factory=list[ObjectSpec])
+    stages: list[StageSpec] = Field(default_factory=list[StageSpec])
     annotation: AnnotationSource | None = Field(
         default=None, description="instead of objects + stages: a saved annotation file, or automatic"
     )
@@ -353,8 +366,8 @@ def _numbers(value: Any, path: str = "") -> Iterator[tuple[str, float]]:
     if isinstance(value, float):
         yield path, value
     elif isinstance(value, dict):
-        for key, item in value.items():
+        for key, item in cast("dict[object, Any]", value).items():
             yield from _numbers(item, f"{path}.{key}" if path else str(key))
     elif isinstance(value, list | tuple):
-        for i, item in enumerate(value):
+        for i, item in enumerate(cast("Sequence[Any]", value)):
             yield from _numbers(item, f"{path}.{i}" if path else str(i))

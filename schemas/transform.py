@@ -10,6 +10,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from schemas.arrays import F64Array, FloatArray
 from schemas.bounds import check_translation
 
 ROTATION_TOLERANCE = 1e-6
@@ -17,7 +18,7 @@ ROTATION_TOLERANCE = 1e-6
 Row = Annotated[list[float], Field(min_length=4, max_length=4)]
 
 
-def check_rigid(matrix: np.ndarray, tol: float = ROTATION_TOLERANCE) -> np.ndarray:
+def check_rigid(matrix: FloatArray, tol: float = ROTATION_TOLERANCE) -> F64Array:
     """Return ``matrix`` as a (4, 4) float64 array, or raise ValueError saying why it is not in SE(3)
     (or its translation is past ``schemas.bounds.MAX_TRANSLATION_M``)."""
     m = np.asarray(matrix, dtype=np.float64)
@@ -50,13 +51,13 @@ class Transform(BaseModel):
         return check_rigid(np.asarray(value)).tolist()
 
     @classmethod
-    def from_array(cls, matrix: np.ndarray) -> Transform:
+    def from_array(cls, matrix: FloatArray) -> Transform:
         return cls(matrix=np.asarray(matrix, dtype=np.float64).tolist())
 
     @classmethod
     def identity(cls) -> Transform:
         return cls.from_array(np.eye(4))
 
-    def as_array(self) -> np.ndarray:
+    def as_array(self) -> F64Array:
         """The (4, 4) float64 matrix."""
         return np.asarray(self.matrix, dtype=np.float64)

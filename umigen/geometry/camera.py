@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from schemas.arrays import BoolArray, F32Array, F64Array, FloatArray, I64Array
 from schemas.camera import Intrinsics
 
 
 def deproject_depth(
-    depth_m: np.ndarray, intrinsics: Intrinsics, depth_range_m: tuple[float, float] = (0.0, np.inf)
-) -> tuple[np.ndarray, np.ndarray]:
+    depth_m: FloatArray, intrinsics: Intrinsics, depth_range_m: tuple[float, float] = (0.0, np.inf)
+) -> tuple[F32Array, I64Array]:
     """Points in the camera frame from a metric depth image.
 
     Args:
@@ -38,7 +39,7 @@ def deproject_depth(
     return np.stack([x, y, z], axis=1), idx
 
 
-def project_points(points_cam: np.ndarray, intrinsics: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+def project_points(points_cam: FloatArray, intrinsics: Intrinsics) -> tuple[F64Array, FloatArray]:
     """Pixel coordinates ``uv (..., 2)`` and depth ``z (...)`` of points ``(..., 3)`` in the camera frame.
 
     Points with ``z <= 0`` get ``uv = NaN``.
@@ -53,8 +54,8 @@ def project_points(points_cam: np.ndarray, intrinsics: Intrinsics) -> tuple[np.n
 
 
 def visible_mask(
-    points_cam: np.ndarray, intrinsics: Intrinsics, depth_range_m: tuple[float, float]
-) -> np.ndarray:
+    points_cam: FloatArray, intrinsics: Intrinsics, depth_range_m: tuple[float, float]
+) -> BoolArray:
     """True where a camera-frame point ``(..., 3)`` is in front of the camera, projects inside
     ``[0, W) × [0, H)`` and has depth in ``[near, far]`` (the paper's eq. for VAO)."""
     uv, z = project_points(points_cam, intrinsics)

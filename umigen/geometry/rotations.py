@@ -7,14 +7,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from schemas.arrays import F64Array, FloatArray
 
-def matrix_to_rot6d(R: np.ndarray) -> np.ndarray:
+
+def matrix_to_rot6d(R: FloatArray) -> FloatArray:
     """``(..., 3, 3)`` rotations to ``(..., 6)``."""
-    R = np.asarray(R)
-    return R[..., :2, :].reshape(*R.shape[:-2], 6)
+    rows = np.asarray(R)[..., :2, :]
+    return rows.reshape(*rows.shape[:-2], 6)
 
 
-def rot6d_to_matrix(d6: np.ndarray) -> np.ndarray:
+def rot6d_to_matrix(d6: FloatArray) -> F64Array:
     """``(..., 6)`` to ``(..., 3, 3)`` by Gram–Schmidt; any two non-parallel rows give a rotation."""
     d6 = np.asarray(d6, dtype=np.float64)
     a1, a2 = d6[..., :3], d6[..., 3:]

@@ -12,13 +12,15 @@ from __future__ import annotations
 import fpsample
 import numpy as np
 
+from schemas.arrays import F64Array, FloatArray, I64Array, IntArray
+
 
 def _kd_height(n_points: int) -> int:
     """Bucket-tree height; measured here best at 5 below 10k points and 6 from 20k to 50k points."""
     return 5 if n_points < 10_000 else 6
 
 
-def farthest_point_indices(points: np.ndarray, n: int, start: int = 0) -> np.ndarray:
+def farthest_point_indices(points: FloatArray, n: int, start: int = 0) -> I64Array:
     """Indices (n,) int64 of ``n`` farthest-point samples of ``points`` (M, 3); ``start`` picks the first
     sample (deterministically, though not ``points[start]``: see the module docstring).
 
@@ -32,7 +34,7 @@ def farthest_point_indices(points: np.ndarray, n: int, start: int = 0) -> np.nda
     return np.asarray(idx, dtype=np.int64)
 
 
-def voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
+def voxel_keys(points: FloatArray, voxel_m: float) -> I64Array:
     """(M,) int64: one key per voxel of size ``voxel_m`` (> 0) holding each of ``points`` (M, 3)."""
     keys = np.floor(points[:, :3] / voxel_m).astype(np.int64)
     keys -= keys.min(axis=0)
@@ -40,7 +42,7 @@ def voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
     return (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
 
 
-def voxel_downsample_indices(points: np.ndarray, voxel_m: float) -> np.ndarray:
+def voxel_downsample_indices(points: FloatArray, voxel_m: float) -> I64Array:
     """Indices (K,) of one point per occupied voxel of size ``voxel_m`` (the first in input order), sorted."""
     if voxel_m <= 0 or len(points) == 0:
         return np.arange(len(points), dtype=np.int64)
@@ -48,7 +50,7 @@ def voxel_downsample_indices(points: np.ndarray, voxel_m: float) -> np.ndarray:
     return np.sort(first)
 
 
-def point_neighbours(points: np.ndarray, k: int = 4) -> tuple[np.ndarray, np.ndarray]:
+def point_neighbours(points: FloatArray, k: int = 4) -> tuple[F64Array, I64Array]:
     """``(distance (M, k) float64, index (M, k) int64)`` of each point's ``k`` nearest other points of
     ``points`` (M, 3), nearest first; a cloud of ``k`` points or fewer pads with the point itself at
     distance inf."""
@@ -57,8 +59,9 @@ def point_neighbours(points: np.ndarray, k: int = 4) -> tuple[np.ndarray, np.nda
     m = len(points)
     if m == 0:
         return np.zeros((0, k)), np.zeros((0, k), dtype=np.int64)
-    dist, idx = cKDTree(points[:, :3]).query(points[:, :3], k=min(k + 1, m))
-    dist, idx = dist.reshape(m, -1)[:, 1:], idx.reshape(m, -1)[:, 1:]
+    found, nearest = cKDTree(points[:, :3]).query(points[:, :3], k=min(k + 1, m))
+    dist = np.asarray(found, dtype=np.float64).reshape(m, -1)[:, 1:]
+    idx = np.asarray(nearest, dtype=np.int64).reshape(m, -1)[:, 1:]
     if dist.shape[1] < k:
         fill = k - dist.shape[1]
         dist = np.concatenate([dist, np.full((m, fill), np.inf)], axis=1)
@@ -67,8 +70,8 @@ def point_neighbours(points: np.ndarray, k: int = 4) -> tuple[np.ndarray, np.nda
 
 
 def persistent_voxel_indices(
-    points: np.ndarray, frame: np.ndarray, voxel_m: float, min_frames: int
-) -> np.ndarray:
+    points: FloatArray, frame: IntArray, voxel_m: float, min_frames: int
+) -> I64Array:
     """Indices (K,) of one point (the first in input order) per voxel of size ``voxel_m`` that points of
     at least ``min_frames`` distinct frames fall in, sorted: ``points`` (M, 3) gathered from several
     frames, ``frame`` (M,) int the frame each comes from. What stays put across the frames persists;

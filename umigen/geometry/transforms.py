@@ -8,32 +8,35 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from schemas.arrays import F64Array, FloatArray
 
-def compose(T_a_b: np.ndarray, T_b_c: np.ndarray) -> np.ndarray:
+
+def compose(T_a_b: F64Array, T_b_c: F64Array) -> F64Array:
     """``T_a_c = T_a_b @ T_b_c``; shapes ``(..., 4, 4)`` broadcast."""
     return np.matmul(T_a_b, T_b_c)
 
 
-def invert(T_a_b: np.ndarray) -> np.ndarray:
+def invert(T_a_b: FloatArray) -> F64Array:
     """``T_b_a`` from ``T_a_b`` (``(..., 4, 4)``), using ``R^T`` rather than a general inverse."""
     T_a_b = np.asarray(T_a_b, dtype=np.float64)
     R_t = np.swapaxes(T_a_b[..., :3, :3], -1, -2)
     out = np.zeros_like(T_a_b)
     out[..., :3, :3] = R_t
-    out[..., :3, 3] = -np.einsum("...ij,...j->...i", R_t, T_a_b[..., :3, 3])
+    # numpy 1.26's einsum stub leaves a parameter untyped (here and in ``apply``)
+    out[..., :3, 3] = -np.einsum("...ij,...j->...i", R_t, T_a_b[..., :3, 3])  # pyright: ignore[reportUnknownMemberType]
     out[..., 3, 3] = 1.0
     return out
 
 
-def apply(T_a_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
+def apply(T_a_b: FloatArray, p_b: FloatArray) -> F64Array:
     """``p_a = T_a_b @ p_b`` for points ``p_b`` of shape ``(..., N, 3)`` and ``T_a_b`` of ``(..., 4, 4)``."""
     T_a_b = np.asarray(T_a_b)
     R = T_a_b[..., None, :3, :3]
     t = T_a_b[..., None, :3, 3]
-    return np.einsum("...ij,...j->...i", R, p_b) + t
+    return np.einsum("...ij,...j->...i", R, p_b) + t  # pyright: ignore[reportUnknownMemberType]
 
 
-def translation(xyz: np.ndarray) -> np.ndarray:
+def translation(xyz: FloatArray) -> F64Array:
     """Pure translations ``(..., 4, 4)`` from offsets ``(..., 3)``."""
     xyz = np.asarray(xyz, dtype=np.float64)
     out = np.broadcast_to(np.eye(4), (*xyz.shape[:-1], 4, 4)).copy()
@@ -41,7 +44,7 @@ def translation(xyz: np.ndarray) -> np.ndarray:
     return out
 
 
-def rot_z(yaw: np.ndarray | float) -> np.ndarray:
+def rot_z(yaw: FloatArray | float) -> F64Array:
     """Rotations about +z by ``yaw`` radians, shape ``(..., 4, 4)`` for ``yaw`` of shape ``(...)``."""
     yaw = np.asarray(yaw, dtype=np.float64)
     c, s = np.cos(yaw), np.sin(yaw)
@@ -51,7 +54,7 @@ def rot_z(yaw: np.ndarray | float) -> np.ndarray:
     return out
 
 
-def pose7_to_matrix(pose: np.ndarray) -> np.ndarray:
+def pose7_to_matrix(pose: FloatArray) -> F64Array:
     """``(..., 7)`` xyz + qxyzw (scipy order) to ``(..., 4, 4)`` float64."""
     pose = np.asarray(pose, dtype=np.float64)
     lead = pose.shape[:-1]
@@ -63,17 +66,17 @@ def pose7_to_matrix(pose: np.ndarray) -> np.ndarray:
     return out.reshape(*lead, 4, 4)
 
 
-def matrix_to_pose7(T: np.ndarray) -> np.ndarray:
+def matrix_to_pose7(T: FloatArray) -> F64Array:
     """``(..., 4, 4)`` to ``(..., 7)`` xyz + qxyzw, with ``qw >= 0`` (a canonical sign)."""
-    T = np.asarray(T, dtype=np.float64)
-    lead = T.shape[:-2]
-    flat = T.reshape(-1, 4, 4)
+    matrices = np.asarray(T, dtype=np.float64)
+    lead = matrices.shape[:-2]
+    flat = matrices.reshape(-1, 4, 4)
     quat = Rotation.from_matrix(flat[:, :3, :3]).as_quat()
     quat *= np.where(quat[:, 3:] < 0, -1.0, 1.0)
     return np.concatenate([flat[:, :3, 3], quat], axis=1).reshape(*lead, 7)
 
 
-def interpolate_poses(t_query: np.ndarray, t_known: np.ndarray, T_known: np.ndarray) -> np.ndarray:
+def interpolate_poses(t_query: FloatArray, t_known: FloatArray, T_known: FloatArray) -> F64Array:
     """Poses at times ``t_query`` (Q,) from a stream ``T_known`` (K, 4, 4) stamped ``t_known`` (K,).
 
     Translation is interpolated linearly, rotation by slerp. ``t_known`` must be strictly increasing and
