@@ -17,6 +17,7 @@ import time
 import zlib
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -34,7 +35,16 @@ from umigen.policy.rollout import Env, ObservationWindow, actor, observed_points
 EnvFactory = Callable[..., Env]  # (task, robot, *, points, camera_size, seed, views) -> Env
 Job = tuple[str, str, list[int]]  # task, robot, trial indices
 
-_worker: dict[str, object] = {}
+
+@dataclass
+class _Worker:
+    """What a worker process loads once (``_init_worker``) and each of its jobs uses."""
+
+    policy: Diffusion3DPolicy
+    env_factory: EnvFactory
+
+
+_worker: list[_Worker] = []  # one, in a worker process
 
 
 def _sim_env() -> EnvFactory:
@@ -74,12 +84,12 @@ def run_job(
 
 def _init_worker(checkpoint: str, env_factory: EnvFactory | None, inference_steps: int | None) -> None:
     torch.set_num_threads(1)
-    _worker["policy"] = load_policy(checkpoint, inference_steps)
-    _worker["env_factory"] = env_factory or _sim_env()
+    _worker[:] = [_Worker(load_policy(checkpoint, inference_steps), env_factory or _sim_env())]
 
 
 def _worker_job(job: Job, seed: int, camera_size: int) -> list[tuple[bool, int]]:
-    return run_job(_worker["policy"], _worker["env_factory"], job, seed, camera_size)  # type: ignore[arg-type]
+    (worker,) = _worker
+    return run_job(worker.policy, worker.env_factory, job, seed, camera_size)
 
 
 def plan_jobs(tasks: Sequence[str], robots: Sequence[str], trials: int, workers: int) -> list[Job]:

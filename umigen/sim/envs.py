@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import functools
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -48,7 +48,13 @@ def controller_config(robot: str) -> dict[str, Any]:
     return config
 
 
-class _LeanRender:
+if TYPE_CHECKING:  # the mixins below go in front of a robosuite task class (``_env_class``)
+    from robosuite.environments.manipulation.manipulation_env import ManipulationEnv as _TaskEnv
+else:
+    _TaskEnv = object
+
+
+class _LeanRender(_TaskEnv):
     """Mixin for robosuite environments: strips render effects that cost time but leave depth alone."""
 
     def __init__(self, *args: Any, buffer_px: int = 84, **kwargs: Any) -> None:
@@ -56,8 +62,9 @@ class _LeanRender:
         super().__init__(*args, **kwargs)
 
     def _initialize_sim(self, xml_string: str | None = None) -> None:
-        super()._initialize_sim(xml_string)  # type: ignore[misc]
-        model = self.sim.model._model  # type: ignore[attr-defined]
+        super()._initialize_sim(xml_string)
+        assert self.sim is not None  # just made by robosuite's _initialize_sim
+        model = self.sim.model._model
         model.vis.quality.offsamples = 0
         model.light_castshadow[:] = 0
         model.mat_reflectance[:] = 0
@@ -65,7 +72,7 @@ class _LeanRender:
         model.vis.global_.offheight = self._buffer_px
 
 
-class _NearerBase:
+class _NearerBase(_TaskEnv):
     """Mixin for tasks in ``NEARER_BASE``: every arm's base stands nearer the task than robosuite puts it.
     With the Panda gripper (shorter than most arms' default grippers) the Kinova3 cannot reach
     PickPlaceCan's target compartment, nor the Panda and IIWA NutAssemblySquare's peg, from robosuite's
@@ -73,8 +80,8 @@ class _NearerBase:
     hits its joint limit over the nut."""
 
     def _load_model(self) -> None:
-        super()._load_model()  # type: ignore[misc]
-        robot_model = self.robots[0].robot_model  # type: ignore[attr-defined]
+        super()._load_model()
+        robot_model = self.robots[0].robot_model
         robot_model.set_base_xpos(np.array(NEARER_BASE[type(self).__name__.removeprefix("Umigen")]))
 
 

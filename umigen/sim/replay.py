@@ -151,9 +151,8 @@ def replay_parallel(
         eps = [episodes[i] for i in batch]
         needed = {e.meta.lineage.source_episode_id for e in eps} & sources.keys()
         jobs.append((eps, {k: sources[k] for k in needed}))
-    results: list[ReplayResult | None] = [None] * len(episodes)
     outputs = run_jobs(functools.partial(replay_all, fidelity=fidelity), jobs, workers)
+    placed: dict[int, ReplayResult] = {}
     for batch, out in zip(batches, outputs, strict=True):
-        for i, r in zip(batch, out, strict=True):
-            results[i] = r
-    return results  # type: ignore[return-value]
+        placed.update(zip(batch, out, strict=True))
+    return [placed[i] for i in range(len(episodes))]

@@ -36,11 +36,12 @@ class ConvTranspose1d(nn.ConvTranspose1d):
     """``nn.ConvTranspose1d`` (groups 1, no output padding); on small inputs one matrix product
     followed by an overlap-add (``fold``)."""
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+    def forward(self, x: torch.Tensor, output_size: list[int] | None = None) -> torch.Tensor:
         (k,), (s,), (p,) = self.kernel_size, self.stride, self.padding
         b, c_in, t = x.shape
-        if b * t > SMALL_ROWS or self.groups != 1 or self.output_padding != (0,) or self.dilation != (1,):
-            return super().forward(x)
+        ordinary = output_size is not None or self.output_padding != (0,) or self.dilation != (1,)
+        if b * t > SMALL_ROWS or self.groups != 1 or ordinary:
+            return super().forward(x, output_size)
         length = (t - 1) * s + k
         cols = x.transpose(1, 2).reshape(b * t, c_in) @ self.weight.view(c_in, -1)  # (B·T, C_out·k)
         cols = cols.view(b, t, -1).transpose(1, 2)

@@ -144,9 +144,9 @@ class Diffusion3DPolicy(nn.Module):
                     traced[key] = self.unet.denoise
         return traced[key]
 
-    def _apply(self, fn, *args, **kwargs):  # type: ignore[no-untyped-def]
+    def _apply(self, fn: Callable[[torch.Tensor], torch.Tensor], recurse: bool = True) -> Diffusion3DPolicy:
         self._traced.clear()  # .to() / .float() replace the weights the traces hold
-        return super()._apply(fn, *args, **kwargs)
+        return super()._apply(fn, recurse)
 
     def predict_action(
         self, obs: dict[str, torch.Tensor], generator: torch.Generator | None = None
