@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -55,3 +57,17 @@ def test_fps_is_textbook_fps_from_its_first_sample(seed, n):
 
 def test_fps_of_fewer_points_than_asked_returns_them_all_in_order():
     np.testing.assert_array_equal(farthest_point_indices(np.zeros((5, 3)), 8), np.arange(5))
+
+
+def coverage_radius(points: np.ndarray, sample: np.ndarray) -> float:
+    """How far the farthest of ``points`` (M, 3) lies from its nearest point of ``sample`` (n, 3)."""
+    return float(np.linalg.norm(points[:, None] - sample[None], axis=-1).min(axis=1).max())
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 4))
+def test_fps_covers_its_cloud_within_twice_the_best_radius_brute_force_finds(seed, n):
+    points = np.random.default_rng(seed).uniform(-0.5, 0.5, (9, 3)).astype(np.float32)
+    best = min(coverage_radius(points, points[list(c)]) for c in itertools.combinations(range(9), n))
+    fps = coverage_radius(points, points[farthest_point_indices(points, n)])
+    assert best <= fps <= 2 * best + 1e-6  # FPS is a 2-approximation of the k-centre problem

@@ -17,6 +17,7 @@ from umigen.geometry import (
     matrix_to_rot6d,
     pose7_to_matrix,
     rot6d_to_matrix,
+    rotate,
 )
 
 EYE = np.eye(4)
@@ -91,3 +92,11 @@ def test_rot6d_to_matrix_makes_a_rotation_of_any_two_non_parallel_rows(T, scale,
     np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-9)
     assert np.linalg.det(R) > 0
     np.testing.assert_allclose(R[0], T[0, :3], atol=1e-9)  # the first row's direction is kept
+
+
+@given(transforms(), points())
+def test_rotating_a_direction_is_applying_less_the_translation_and_keeps_its_length(T, v):
+    v = np.broadcast_to(v, (*T.shape[:-2], *v.shape))
+    turned = rotate(T, v)
+    np.testing.assert_allclose(turned, apply(T, v) - T[..., None, :3, 3], atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(turned, axis=-1), np.linalg.norm(v, axis=-1), atol=1e-12)

@@ -16,6 +16,7 @@ from umigen.geometry.transforms import (
     matrix_to_pose7,
     pose7_to_matrix,
     rot_z,
+    rotate,
     translation,
 )
 
@@ -34,6 +35,7 @@ __all__ = [
     "project_points",
     "rot6d_to_matrix",
     "rot_z",
+    "rotate",
     "translation",
     "visible_mask",
     "voxel_downsample_indices",

@@ -14,8 +14,9 @@ import numpy as np
 
 
 def _kd_height(n_points: int) -> int:
-    """Bucket-tree height; measured here best at 5 below 10k points and 6 from 20k to 50k points."""
-    return 5 if n_points < 10_000 else 6
+    """Bucket-tree height; measured here best at 5 below 10k points and 6 from 20k to 50k points. At
+    most ``log2(n_points)``: fpsample refuses a tree with more leaves than points."""
+    return min(5 if n_points < 10_000 else 6, n_points.bit_length() - 1)
 
 
 def farthest_point_indices(points: np.ndarray, n: int, start: int = 0) -> np.ndarray:

@@ -28,9 +28,14 @@ def invert(T_a_b: np.ndarray) -> np.ndarray:
 def apply(T_a_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
     """``p_a = T_a_b @ p_b`` for points ``p_b`` of shape ``(..., N, 3)`` and ``T_a_b`` of ``(..., 4, 4)``."""
     T_a_b = np.asarray(T_a_b)
-    R = T_a_b[..., None, :3, :3]
-    t = T_a_b[..., None, :3, 3]
-    return np.einsum("...ij,...j->...i", R, p_b) + t
+    return rotate(T_a_b, p_b) + T_a_b[..., None, :3, 3]
+
+
+def rotate(T_a_b: np.ndarray, v_b: np.ndarray) -> np.ndarray:
+    """``v_a = R_a_b v_b``: directions (displacements) ``v_b`` of shape ``(..., N, 3)`` seen in frame
+    ``a``, for ``T_a_b`` of ``(..., 4, 4)`` (its translation does not move a direction)."""
+    R = np.asarray(T_a_b)[..., None, :3, :3]
+    return np.einsum("...ij,...j->...i", R, v_b)
 
 
 def translation(xyz: np.ndarray) -> np.ndarray:
