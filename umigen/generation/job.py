@@ -24,6 +24,7 @@ from umigen.generation.annotate import annotation_from_spec
 from umigen.generation.plan import frame_steps, robot_motions, source_steps
 from umigen.generation.sources import ReadEpisodes, SourceEpisode, load_sources
 from umigen.generation.synthesize import generate_variants
+from umigen.generation.vao import View, vao_intrinsics
 from umigen.generation.variants import Variant, expand_variants, object_motions, object_offsets
 from umigen.io.yaml_model import read_yaml_model
 from umigen.segmentation.auto import auto_annotation
@@ -46,7 +47,8 @@ class GenerationJob:
         return len(self.sources) * len(self.variants)
 
     def intrinsics(self, i: int) -> Intrinsics | None:
-        return self.spec.vao.intrinsics or self.sources[i].episode.meta.intrinsics
+        """The intrinsics VAO projects source ``i``'s points through (``vao.vao_intrinsics``)."""
+        return vao_intrinsics(self.spec, self.sources[i].episode)
 
     def generate(self, source_index: int, variants: list[Variant] | None = None) -> list[Episode]:
         """Generated episodes of one source for ``variants`` (default: all of them); each carries the
@@ -222,13 +224,8 @@ def _check_generable(job: GenerationJob) -> None:
     if yawed and not all(s.oriented for s in job.sources):
         raise InputError(path, "placements", "a yawed placement needs source end-effector orientations")
     if spec.vao.enabled:
-        for i, src in enumerate(job.sources):
-            if job.intrinsics(i) is None:
-                raise InputError(path, "vao.intrinsics", "required: the source episodes carry none")
-            if src.T_base_cam is None:
-                raise InputError(
-                    path, "vao.camera", f"episode {src.episode.meta.episode_id}: wrist camera pose unknown"
-                )
+        for src in job.sources:
+            View.of(spec, src, path)
 
 
 def _check_steps(job: GenerationJob) -> None:
@@ -241,9 +238,8 @@ def _check_steps(job: GenerationJob) -> None:
         limit = spec.max_step_m if spec.max_step_m is not None else float(source_steps(src).max())
         for pid in range(len(spec.placements)):
             variants = [v for v in job.variants if v.placement_id == pid]
-            X = object_motions(ann, [object_offsets(spec, v, ann) for v in variants])
-            R = robot_motions(ann, src, X, spec.replan)
-            steps = frame_steps(R, src)
+            object_motion = object_motions(ann, [object_offsets(spec, v, ann) for v in variants])
+            steps = frame_steps(robot_motions(ann, src, object_motion, spec.replan), src)
             if steps.max() > limit + 1e-9:
                 b, t = np.unravel_index(np.argmax(steps), steps.shape)
                 k, stage = next((k, s) for k, s in enumerate(ann.stages) if s.start <= t < s.end)

@@ -1,9 +1,10 @@
-"""The robot's rigid motion ``R_t`` at every generated frame: ``T'_base_ee(t) = R_t @ T_base_ee(t)``.
+"""The robot's rigid motion at every generated frame, ``robot_motion(t)`` (a motion of the base frame):
+``T'_base_ee(t) = robot_motion(t) @ T_base_ee(t)``.
 
-- skill stage on object ``o``: ``R_t = X_o`` (the stage replays rigidly with its object);
+- skill stage on object ``o``: ``robot_motion(t) = X_o`` (the stage replays rigidly with its object);
 - motion stage: the end-effector is replanned from where the previous stage left it to where the next
   skill begins (``X_next @ T_base_ee(end - 1)``); its rotation is slerped between the two stage
-  rotations, and ``R_t`` carries each source pose onto the plan;
+  rotations, and ``robot_motion(t)`` carries each source pose onto the plan;
 - a trailing motion stage (no skill after it) keeps the last stage's motion.
 
 A first motion stage starts from the pose before the episode (``SourceEpisode.T_pre``: delta actions,
@@ -37,6 +38,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from schemas.annotation import Annotation
 from schemas.generation import ReplanStyle
 from umigen.generation.sources import SourceEpisode
+from umigen.geometry import rotate
 
 Z_STEP_M = 0.015
 NO_MOVE_M = 1e-9
@@ -90,18 +92,18 @@ def _offsets(D: np.ndarray, n: int, style: ReplanStyle, xy_first: bool) -> np.nd
 def robot_motions(
     ann: Annotation, src: SourceEpisode, X: dict[str, np.ndarray], style: ReplanStyle
 ) -> np.ndarray:
-    """``R`` (B, T, 4, 4) for ``B`` variants whose object motions are ``X[name]`` (B, 4, 4)."""
+    """``robot_motion`` (B, T, 4, 4) for ``B`` variants whose object motions are ``X[name]`` (B, 4, 4)."""
     B = next(iter(X.values())).shape[0]
     T_ee = src.T_base_ee
-    R = np.zeros((B, ann.length, 4, 4))
+    motion = np.zeros((B, ann.length, 4, 4))
     prev = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
     first_motion = True
     for k, stage in enumerate(ann.stages):
         s, e = stage.start, stage.end
         if stage.kind == "skill":
-            R[:, s:e] = X[stage.object][:, None]
+            motion[:, s:e] = X[stage.object][:, None]
         elif k + 1 == len(ann.stages):
-            R[:, s:e] = prev[:, None]
+            motion[:, s:e] = prev[:, None]
         else:
             nxt = X[ann.stages[k + 1].object]
             at_start = s == 0 and src.T_pre is None  # frame 0 is the start pose itself
@@ -122,12 +124,12 @@ def robot_motions(
             for b in range(B):
                 ends = Rotation.from_matrix(np.stack([prev[b, :3, :3], nxt[b, :3, :3]]))
                 rot = Slerp([0.0, 1.0], ends)(frac).as_matrix()
-                R[b, s:e, :3, :3] = rot
-                R[b, s:e, :3, 3] = plan[b] - np.einsum("nij,nj->ni", rot, T_ee[s:e, :3, 3])
-            R[:, s:e, 3, 3] = 1.0
+                motion[b, s:e, :3, :3] = rot
+                motion[b, s:e, :3, 3] = plan[b] - rotate(motion[b, s:e], T_ee[s:e, None, :3, 3])[:, 0]
+            motion[:, s:e, 3, 3] = 1.0
             first_motion = False
-        prev = R[:, e - 1]
-    return R
+        prev = motion[:, e - 1]
+    return motion
 
 
 def progress(before: np.ndarray, path: np.ndarray) -> np.ndarray:
@@ -142,11 +144,11 @@ def progress(before: np.ndarray, path: np.ndarray) -> np.ndarray:
     return w
 
 
-def frame_steps(R: np.ndarray, src: SourceEpisode) -> np.ndarray:
+def frame_steps(robot_motion: np.ndarray, src: SourceEpisode) -> np.ndarray:
     """(B, T) how far (m) the end-effector moves into each frame of the ``B`` generated episodes with
-    robot motions ``R`` (B, T, 4, 4): frame ``t`` from frame ``t - 1``, frame 0 from the pose before
-    the episode (0 when frame 0 is the start pose itself)."""
-    p = (R @ src.T_base_ee)[..., :3, 3]
+    robot motions ``robot_motion`` (B, T, 4, 4): frame ``t`` from frame ``t - 1``, frame 0 from the pose
+    before the episode (0 when frame 0 is the start pose itself)."""
+    p = (robot_motion @ src.T_base_ee)[..., :3, 3]
     before = p[:, :1] if src.T_pre is None else np.broadcast_to(src.T_pre[:3, 3], p[:, :1].shape)
     return np.linalg.norm(np.diff(np.concatenate([before, p], axis=1), axis=1), axis=-1)
 

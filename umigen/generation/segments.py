@@ -16,6 +16,9 @@ object is carried from its grasp to its release (its points found in its first-f
 the end-effector), set down from its release (found in that box where the gripper left it), and the
 gripper's own points are those in the camera-frame ``gripper_box_cam``, which takes precedence over every
 object box (fingers closing on an object are the robot's, not the object's).
+
+``segment_motions`` gives every segment its motion at every generated frame, and ``move_points`` moves
+each point by its segment's.
 """
 
 from __future__ import annotations
@@ -122,3 +125,45 @@ def segment_labels(ann: Annotation, src: SourceEpisode, rest: str) -> np.ndarray
     valid = np.arange(N)[None, :] < ep.point_count[:, None]
     labels[~valid] = STATIC
     return labels
+
+
+def release_frames(ann: Annotation, rest: str) -> list[int | None]:
+    """Per object of ``ann``, in order, the frame the end-effector sets it down (None: never)."""
+    held = carries(ann, rest)
+    return [
+        held[o.name].end if o.name in held and held[o.name].released_within(ann.length) else None
+        for o in ann.objects
+    ]
+
+
+def segment_motions(
+    robot_motion: np.ndarray, object_motion: list[np.ndarray], releases: list[int | None]
+) -> np.ndarray:
+    """(B, T, S, 4, 4): per frame, each segment's rigid motion in the base frame (module docstring):
+    ROBOT ``robot_motion`` (B, T, 4, 4), STATIC none, object ``k`` at rest ``object_motion[k]``
+    (B, 4, 4), object ``k`` set down the robot's motion at its release frame ``releases[k]``."""
+    B, T = robot_motion.shape[:2]
+    K = len(object_motion)
+    motion = np.broadcast_to(np.eye(4), (B, T, num_segments(K), 4, 4)).copy()
+    motion[:, :, ROBOT] = robot_motion
+    for k, X_k in enumerate(object_motion):
+        motion[:, :, resting(k)] = X_k[:, None]
+        if releases[k] is not None:
+            motion[:, :, released(k, K)] = robot_motion[:, releases[k], None]
+    return motion
+
+
+def move_points(points_base: np.ndarray, labels: np.ndarray, segment_motion: np.ndarray) -> np.ndarray:
+    """(B, T, N, 3) float64: each point ``points_base[t, n]`` ((T, N, 3), base frame) moved by its
+    segment's motion ``segment_motion[b, t, labels[t, n]]`` ((B, T, S, 4, 4))."""
+    B, T = segment_motion.shape[:2]
+    p = points_base.astype(np.float64)
+    if np.allclose(segment_motion[..., :3, :3], np.eye(3), atol=0.0, rtol=0.0):
+        t_idx = np.arange(T)[:, None]
+        return p[None] + segment_motion[..., :3, 3][:, t_idx, labels]
+    out = np.empty((B, *points_base.shape))
+    for s in range(segment_motion.shape[2]):
+        tt, nn = np.nonzero(labels == s)
+        if tt.size:
+            out[:, tt, nn] = apply(segment_motion[:, tt, s], p[tt, nn, None])[..., 0, :]
+    return out

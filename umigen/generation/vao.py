@@ -1,27 +1,64 @@
-"""Visibility-aware optimisation: keep the points a camera at ``T_base_cam`` sees, then sample N.
+"""Visibility-aware optimisation (the paper's VAO): each generated frame keeps the points the camera sees.
 
-A point is kept when it lies in front of the camera, projects inside ``[0, W) × [0, H)`` and has depth
-in ``[near, far]`` (paper eq. for VAO). ``zbuffer`` also drops points hidden behind a nearer surface
-(object-induced occlusion). Every point stands for a disc of the surface it was sampled from, of radius
-its sampling spacing ``s`` (the distance to its second-nearest neighbour), so it covers ``s · f / z``
-pixels of the image and spans the depths of its neighbours: ``[z, z + e]`` with ``e`` the largest depth
-difference to its nearest neighbours (large on a surface seen at a grazing angle, small on one facing
-the camera). Each point is splatted over its footprint into a depth buffer, whose cells are sized from
-the cloud's density (half the median footprint, at least ``min_cell_px``), as the far end ``z + e`` of
-its disc; a point is hidden when its own cell holds a depth nearer than its own by more than
-``margin_m``. So a surface sampled as the ingest samples it hides what lies behind it at any point
-count, and no surface hides itself. Sampling is farthest-point to N, zero-padded with the kept count
-reported when fewer remain.
+The paper's steps, each generated frame ``t`` of each variant, and where they are here:
+
+1. the camera's pose ``T'_base_cam(t)`` (``generated_camera_poses``): a wrist camera rides with the
+   end-effector, ``T'_base_cam(t) = robot_motion(t) @ T_base_cam(t)`` for the robot's rigid motion in
+   the base frame (``umigen.generation.plan``); a fixed camera stays where it is;
+2. the transformed cloud ``P̂_t`` (``frame_points``): the source frame's points moved by their segments'
+   motions (``sampler: voxel`` first thins the source frame on a voxel grid, once for every variant),
+   with ``fill: fused`` the fused scene's parts valid at ``t`` (``umigen.generation.fused``);
+3. crop (eq. ``proj_u``, ``visible_pc``): a point is kept when, seen from the camera,
+   ``p_cam = T'_base_cam(t)^-1 p_base``, it lies in front of the camera, projects inside
+   ``[0, W) × [0, H)`` and has depth in ``[near, far]`` (``umigen.geometry.visible_mask``);
+4. occlusion (``occlusion: zbuffer``, the object-induced kind): also drop points hidden behind a nearer
+   surface (below);
+5. sample and pad (eq. ``fps``): farthest-point sampling to N, zero-padded with the kept count reported
+   when fewer remain (``Clouds``).
+
+``View.of`` resolves a source's camera once (intrinsics, a known pose) and is the one check of it:
+``job.load_job`` calls it before anything is generated, ``generate_variants`` when it generates; both
+raise ``InputError``.
+
+The z-buffer: every point stands for a disc of the surface it was sampled from, of radius its sampling
+spacing ``s`` (the distance to its second-nearest neighbour), so it covers ``s · f / z`` pixels of the
+image and spans the depths of its neighbours: ``[z, z + e]`` with ``e`` the largest depth difference to
+its nearest neighbours (large on a surface seen at a grazing angle, small on one facing the camera).
+Each point is splatted over its footprint into a depth buffer, whose cells are sized from the cloud's
+density (half the median footprint, at least ``min_cell_px``), as the far end ``z + e`` of its disc; a
+point is hidden when its own cell holds a depth nearer than its own by more than ``margin_m``. So a
+surface sampled as the ingest samples it hides what lies behind it at any point count, and no surface
+hides itself.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import operator
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from schemas.camera import Intrinsics
-from umigen.geometry import point_neighbours, project_points, visible_mask
+from schemas.episode import Episode
+from schemas.errors import InputError
+from schemas.generation import GenerationSpec, VaoSpec
+from umigen.generation.segments import move_points
+from umigen.generation.sources import SourceEpisode
+from umigen.geometry import (
+    apply,
+    farthest_point_indices,
+    invert,
+    point_neighbours,
+    project_points,
+    visible_mask,
+    voxel_downsample_indices,
+)
+
+if TYPE_CHECKING:
+    from umigen.generation.fused import FusedScene
 
 MAX_REACH_CELLS = 4
 NEIGHBOURS = 4
@@ -165,3 +202,150 @@ def visible_subsets(
             idx = idx[seen]
         out.append(idx)
     return out
+
+
+def vao_intrinsics(spec: GenerationSpec, episode: Episode) -> Intrinsics | None:
+    """The camera VAO projects through: the spec's ``vao.intrinsics``, else the source episode's."""
+    return spec.vao.intrinsics or episode.meta.intrinsics
+
+
+def generated_camera_poses(T_base_cam: np.ndarray, wrist: bool, robot_motion: np.ndarray) -> np.ndarray:
+    """(B, T, 4, 4) ``T'_base_cam`` of every generated frame, for a camera at ``T_base_cam`` (T, 4, 4) in
+    the source (``sources.camera_poses``) and robot motions ``robot_motion`` (B, T, 4, 4): a wrist camera
+    rides with the end-effector, ``robot_motion(t) @ T_base_cam(t)``; a fixed camera stays."""
+    if not wrist:
+        return np.broadcast_to(T_base_cam, robot_motion.shape)
+    return robot_motion @ T_base_cam
+
+
+@dataclasses.dataclass(frozen=True)
+class View:
+    """One source episode's camera as VAO sees through it: ``intrinsics``, its pose ``T_base_cam``
+    (T, 4, 4) at each source frame, whether it rides on the end-effector (``wrist``), and the spec's
+    ``options``."""
+
+    intrinsics: Intrinsics
+    T_base_cam: np.ndarray
+    wrist: bool
+    options: VaoSpec
+
+    @classmethod
+    def of(cls, spec: GenerationSpec, src: SourceEpisode, where: Path | str = "<spec>") -> View:
+        """``src``'s view under ``spec``; ``InputError`` naming the spec ``where`` and its field when the
+        intrinsics or the camera's pose are unknown."""
+        intrinsics = vao_intrinsics(spec, src.episode)
+        if intrinsics is None:
+            raise InputError(where, "vao.intrinsics", "required: the source episodes carry none")
+        if src.T_base_cam is None:
+            raise InputError(
+                where, "vao.camera", f"episode {src.episode.meta.episode_id}: wrist camera pose unknown"
+            )
+        return cls(intrinsics, src.T_base_cam, src.wrist, spec.vao)
+
+    def sees(self, points_cam: np.ndarray, surfels: Surfels | None) -> list[np.ndarray]:
+        """Per batch row, the indices of the camera-frame points (B, M, 3) the camera sees: the crop,
+        then the occlusion the options ask for (``surfels``: of the M points, for ``zbuffer``)."""
+        o = self.options
+        return visible_subsets(
+            points_cam,
+            self.intrinsics,
+            o.depth_range_m,
+            o.occlusion,
+            surfels,
+            o.zbuffer_cell_px,
+            o.zbuffer_margin_m,
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class Clouds:
+    """B × T fixed-size clouds: ``points`` (B, T, n, 6) float32, xyz (base frame) + rgb, of which the
+    first ``counts`` (B, T) int32 are real and the rest zeros."""
+
+    points: np.ndarray
+    counts: np.ndarray
+
+    @classmethod
+    def zeros(cls, B: int, T: int, n: int) -> Clouds:
+        return cls(np.zeros((B, T, n, 6), dtype=np.float32), np.zeros((B, T), dtype=np.int32))
+
+    def sample(
+        self, b: int, t: int, points_base: np.ndarray, rgb: np.ndarray, candidates: np.ndarray
+    ) -> None:
+        """Cloud ``(b, t)``: farthest-point samples of the ``candidates`` (K,) among ``points_base``
+        (M, 3) with colours ``rgb`` (M, 3), zero-padded past the kept count (eq. ``fps``)."""
+        n = self.points.shape[2]
+        idx = candidates[farthest_point_indices(points_base[candidates], n)]
+        self.points[b, t, : len(idx), :3] = points_base[idx]
+        self.points[b, t, : len(idx), 3:] = rgb[idx]
+        self.counts[b, t] = len(idx)
+
+    def seen_from(self, b: int, T_base_cam: np.ndarray) -> np.ndarray:
+        """(T, n, 6) cloud ``b`` in the camera frame at ``T_base_cam`` (T, 4, 4), padding zero."""
+        points_cam = self.points[b].copy()
+        points_cam[..., :3] = apply(invert(T_base_cam), self.points[b, ..., :3])
+        padding = np.arange(self.points.shape[2])[None, :] >= self.counts[b][:, None]
+        points_cam[padding] = 0.0
+        return points_cam
+
+
+@dataclasses.dataclass(frozen=True)
+class FramePoints:
+    """``P̂_t`` of B variants at one frame: ``points_base`` (B, M, 3), ``rgb`` (M, 3), and ``surfels`` of
+    the M points when the z-buffer needs them."""
+
+    points_base: np.ndarray
+    rgb: np.ndarray
+    surfels: Surfels | None
+
+
+def frame_points(
+    view: View,
+    src: SourceEpisode,
+    labels: np.ndarray,
+    segment_motion: np.ndarray,
+    fused: FusedScene | None,
+    t: int,
+) -> FramePoints:
+    """Step 2 of the module docstring at frame ``t``, for segment ``labels`` (T, N) of the source's points
+    and the variants' segment motions ``segment_motion`` (B, T, S, 4, 4)."""
+    ep, o = src.episode, view.options
+    keep = np.arange(int(ep.point_count[t]))
+    if o.sampler == "voxel":
+        keep = voxel_downsample_indices(ep.point_cloud[t, keep, :3], o.voxel_m)
+    xyz = ep.point_cloud[t, keep, :3]
+    moved = [move_points(xyz[None], labels[t, keep][None], segment_motion[:, t, None])[:, 0]]
+    colours = [ep.point_cloud[t, keep, 3:]]
+    surfels = [Surfels.of(xyz)] if o.occlusion == "zbuffer" else []
+    for part_xyz, part_rgb, part_surfels in fused.at(t, segment_motion[:, t]) if fused is not None else []:
+        moved.append(part_xyz)
+        colours.append(part_rgb)
+        surfels.append(part_surfels)
+    return FramePoints(
+        np.concatenate(moved, axis=1),
+        np.concatenate(colours),
+        functools.reduce(operator.add, surfels) if surfels else None,
+    )
+
+
+def vao_clouds(
+    view: View,
+    src: SourceEpisode,
+    labels: np.ndarray,
+    segment_motion: np.ndarray,
+    T_base_cam: np.ndarray,
+    fused: FusedScene | None,
+    n: int,
+) -> Clouds:
+    """Steps 2–5 of the module docstring at every frame of B variants with segment motions
+    ``segment_motion`` (B, T, S, 4, 4) and camera poses ``T_base_cam`` (B, T, 4, 4), sampled to ``n``
+    points."""
+    B, T = segment_motion.shape[:2]
+    clouds = Clouds.zeros(B, T, n)
+    T_cam_base = invert(T_base_cam)
+    for t in range(T):
+        frame = frame_points(view, src, labels, segment_motion, fused, t)
+        seen = view.sees(apply(T_cam_base[:, t], frame.points_base), frame.surfels)
+        for b, visible in enumerate(seen):
+            clouds.sample(b, t, frame.points_base[b], frame.rgb, visible)
+    return clouds

@@ -30,7 +30,7 @@ import pyarrow.parquet as pq
 
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
-from umigen.geometry import pose7_to_matrix
+from umigen.geometry import apply, pose7_to_matrix
 from umigen.io.dp3_zarr import cam_clouds, dense_clouds
 
 CODEBASE_VERSION = "v3.0"
@@ -416,10 +416,7 @@ def read_lerobot(path: Path | str) -> list[Episode]:
         if frame == "cam":
             cam = cloud
             T_base_cam = pose7_to_matrix(pose["cam_pose"].astype(np.float64))
-            xyz = (
-                np.einsum("tij,tnj->tni", T_base_cam[:, :3, :3], cam[..., :3].astype(np.float64))
-                + T_base_cam[:, None, :3, 3]
-            )
+            xyz = apply(T_base_cam, cam[..., :3].astype(np.float64))
             cloud = np.concatenate([xyz.astype(np.float32), cam[..., 3:]], axis=2)
         stamps = arrays["timestamp"][rows].astype(np.float64) if "timestamp" in arrays else None
         out.append(

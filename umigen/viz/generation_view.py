@@ -10,9 +10,9 @@ import numpy as np
 
 from umigen.generation.job import GenerationJob
 from umigen.generation.segments import OBJECT, segment_labels
-from umigen.generation.vao import visible_points
+from umigen.generation.vao import View
 from umigen.generation.variants import object_motion
-from umigen.geometry import invert, pose7_to_matrix
+from umigen.geometry import apply, invert, pose7_to_matrix
 from umigen.viz.layers import Box3
 from umigen.viz.palette import object_colour
 
@@ -86,21 +86,13 @@ def variant_points(
     real = np.arange(N)[None, :] < src.point_count[:, None]
     visible = real.copy()
     T_base_cam = pose7_to_matrix(moved.cam_pose.astype(np.float64)) if moved.cam_pose is not None else None
-    intrinsics = job.intrinsics(source_index)
-    if vao.enabled and T_base_cam is not None and intrinsics is not None:
+    if vao.enabled and T_base_cam is not None:
+        view = View.of(job.spec, job.sources[source_index], job.spec_path)
         visible[:] = False
         T_cam_base = invert(T_base_cam)
         xyz = moved.point_cloud[..., :3].astype(np.float64)
         for t in range(T):
             m = int(src.point_count[t])
-            p_cam = xyz[t, :m] @ T_cam_base[t, :3, :3].T + T_cam_base[t, :3, 3]
-            idx = visible_points(
-                p_cam,
-                intrinsics,
-                vao.depth_range_m,
-                vao.occlusion,
-                min_cell_px=vao.zbuffer_cell_px,
-                margin_m=vao.zbuffer_margin_m,
-            )
+            (idx,) = view.sees(apply(T_cam_base[t], xyz[t, :m])[None], None)
             visible[t, idx] = True
     return VariantPoints(moved.point_cloud[..., :3], labels, real, visible, T_base_cam)
