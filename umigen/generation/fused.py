@@ -50,11 +50,11 @@ class FusedPart:
 class FusedScene:
     parts: list[FusedPart]
 
-    def at(self, t: int, M_t: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, Surfels]]:
-        """The parts valid at frame ``t`` for B variants with segment motions ``M_t`` (B, S, 4, 4): per
-        part, xyz (B, P, 3), rgb (P, 3) and its surfels."""
+    def at(self, t: int, segment_motion: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, Surfels]]:
+        """The parts valid at frame ``t`` for B variants with segment motions ``segment_motion``
+        (B, S, 4, 4) at that frame: per part, xyz (B, P, 3) base frame, rgb (P, 3) and its surfels."""
         return [
-            (apply(M_t[:, p.segment], p.points[:, :3]), p.points[:, 3:], p.surfels)
+            (apply(segment_motion[:, p.segment], p.points[:, :3]), p.points[:, 3:], p.surfels)
             for p in self.parts
             if p.start <= t < p.end
         ]

@@ -90,10 +90,11 @@ def _offsets(D: np.ndarray, n: int, style: ReplanStyle, xy_first: bool) -> np.nd
 
 
 def robot_motions(
-    ann: Annotation, src: SourceEpisode, X: dict[str, np.ndarray], style: ReplanStyle
+    ann: Annotation, src: SourceEpisode, object_motion: dict[str, np.ndarray], style: ReplanStyle
 ) -> np.ndarray:
-    """``robot_motion`` (B, T, 4, 4) for ``B`` variants whose object motions are ``X[name]`` (B, 4, 4)."""
-    B = next(iter(X.values())).shape[0]
+    """``robot_motion`` (B, T, 4, 4) for ``B`` variants whose object motions are ``object_motion[name]``
+    (B, 4, 4), ``X_o`` of ``umigen.generation.variants``."""
+    B = next(iter(object_motion.values())).shape[0]
     T_ee = src.T_base_ee
     motion = np.zeros((B, ann.length, 4, 4))
     prev = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
@@ -101,11 +102,11 @@ def robot_motions(
     for k, stage in enumerate(ann.stages):
         s, e = stage.start, stage.end
         if stage.kind == "skill":
-            motion[:, s:e] = X[stage.object][:, None]
+            motion[:, s:e] = object_motion[stage.object][:, None]
         elif k + 1 == len(ann.stages):
             motion[:, s:e] = prev[:, None]
         else:
-            nxt = X[ann.stages[k + 1].object]
+            nxt = object_motion[ann.stages[k + 1].object]
             at_start = s == 0 and src.T_pre is None  # frame 0 is the start pose itself
             before = T_ee[s - 1] if s > 0 else (T_ee[0] if at_start else src.T_pre)
             start = (prev @ before)[:, :3, 3]
