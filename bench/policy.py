@@ -15,8 +15,9 @@ round, in the same process. Printed:
 2. training throughput of the whole machine: one process with 1 thread, one with 2, two processes
    with 1 thread each at once (separate processes, interleaved rounds);
 3. inference latency per action chunk (batch 1) of the DP3 ``cpu`` preset at 5 and 10 DDIM steps
-   against the unoptimised path (stock convolutions, FiLM recomputed every step), of the iDP3 ``cpu``
-   preset (512 points) and (``--published``) of DP3 ``published``;
+   against the unoptimised path (stock convolutions, FiLM recomputed every step) and at 5 steps with
+   the denoiser eager (not traced), of the iDP3 ``cpu`` preset (512 points) and (``--published``) of DP3
+   ``published``; one small-input convolution, stock against ``umigen.policy.common.conv``'s;
 4. loader: one batch of 64 windows from memory and from Lance, per-row ``take`` against one batched
    ``take``, and how many batches the loader makes while one training step runs.
 """
@@ -203,8 +204,11 @@ def unoptimised_chunk(policy: Diffusion3DPolicy, obs: dict) -> torch.Tensor:
         return x
 
 
-def inference_ms(preset: str, steps: int, repeats: int, optimised: bool = True, name: str = "dp3") -> float:
+def inference_ms(
+    preset: str, steps: int, repeats: int, optimised: bool = True, name: str = "dp3", traced: bool = True
+) -> float:
     policy = make_policy(make_config(name, preset, num_points=POINTS, num_inference_steps=steps)).eval()
+    policy.traced_inference = traced
     obs = fake_batch(policy, 1)["obs"]
     if optimised:
         return 1e3 * median_s(lambda: policy.predict_action(obs), repeats, warmup=3)
@@ -214,6 +218,16 @@ def inference_ms(preset: str, steps: int, repeats: int, optimised: bool = True, 
         return 1e3 * median_s(lambda: unoptimised_chunk(policy, obs), repeats, warmup=3)
     finally:
         conv.SMALL_ROWS = small_rows
+
+
+def conv_layer_ms(repeats: int) -> tuple[float, float]:
+    """(stock, ours) ms of one 256-channel kernel-5 convolution of a (1, 256, 4) input (one chunk)."""
+    ours, stock = conv.Conv1d(256, 256, 5, 1, 2), torch.nn.Conv1d(256, 256, 5, 1, 2)
+    x = torch.randn(1, 256, 4)
+    with torch.inference_mode():
+        stock_ms = 1e3 * median_s(lambda: stock(x), repeats, warmup=10)
+        ours_ms = 1e3 * median_s(lambda: ours(x), repeats, warmup=10)
+    return stock_ms, ours_ms
 
 
 def write_dataset(root: Path, episodes: int, length: int) -> str:
@@ -339,6 +353,14 @@ def main() -> None:
         slow10 = inference_ms("cpu", 10, 2 * r, optimised=False)
         print(f"   {threads} thread(s): cpu  5 steps {fast5:6.1f} ms | 10 steps {fast10:6.1f} ms |", end="")
         print(f" 10 steps unoptimised {slow10:6.1f} ms ({slow10 / fast10:.1f}x slower)")
+        eager5 = inference_ms("cpu", 5, 5 * r, traced=False)
+        print(
+            f"   {threads} thread(s): cpu  5 steps eager {eager5:6.1f} ms (traced {fast5 / eager5:.2f}x its time)"
+        )
+        stock, ours = conv_layer_ms(50 * r)
+        print(
+            f"   {threads} thread(s): conv 256ch k5 T=4: stock {stock:.3f} ms, unfold + linear {ours:.3f} ms"
+        )
         idp3 = inference_ms("cpu", 5, 5 * r, name="idp3")
         print(f"   {threads} thread(s): idp3 cpu 5 steps {idp3:6.1f} ms")
     torch.set_num_threads(args.threads)

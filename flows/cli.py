@@ -208,7 +208,7 @@ def train(
     """Train a 3D diffusion policy (umigen.policy) on a dataset version."""
     from tasks.optional import require
 
-    # glibc tuned for DP3's activations: 1.3-1.9x faster CPU steps
+    # glibc tuned for DP3's activations: faster CPU steps (docs/performance.md)
     require("umigen.policy.runtime", "reexec_with_malloc_tuning", "policy")()
     session = Session(verbose)
     with user_errors():

@@ -57,7 +57,7 @@ def tables(
     a re-run skips the cells already there."""
     from tasks.optional import require
 
-    # glibc tuned for DP3's activations: 1.3-1.9x faster CPU steps
+    # glibc tuned for DP3's activations: faster CPU steps (docs/performance.md)
     require("umigen.policy.runtime", "reexec_with_malloc_tuning", "policy")()
     session = Session(verbose)
     with user_errors():

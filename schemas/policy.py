@@ -243,7 +243,7 @@ class TrainConfig(_Strict):
     ``loader``: ``memory`` reads the needed columns once and slices windows from RAM; ``lance`` takes
     each batch's rows from the dataset (for datasets that do not fit in memory). On a CPU that other
     jobs share, ``num_threads: 1`` is fastest: with 2 threads, a busy core stalls every parallel op
-    (measured 2x slower training steps and 25x slower batch-1 inference).
+    (docs/performance.md).
     """
 
     dataset: str = Field(min_length=1)

@@ -2,9 +2,10 @@
 
 ``annotate`` parses the spec, loads its source episodes and their annotations and returns a small
 ``JobPlan``; ``plan.branches()`` splits the fan-out into one ``Branch`` per source episode × placement,
-a placement's perturbations generated together. Prefect costs 6–80 ms per task run, so placements with
-few perturbations are grouped (consecutive placements, at least ``min_episodes`` episodes per task; with
-the Kiwi protocol's 9 perturbations a branch is exactly one placement). A branch's cache key covers only
+a placement's perturbations generated together. Each Prefect task run has a cost of its own
+(``docs/performance.md``, ``bench/fanout.py``), so placements with few perturbations are grouped
+(consecutive placements, at least ``min_episodes`` episodes per task; with the Kiwi protocol's 9
+perturbations a branch is exactly one placement). A branch's cache key covers only
 what its episodes depend on: the spec less the other placements and sources, its own placements, and
 its source episode's content; so editing one placement recomputes that placement's branches alone, and
 adding a source episode computes only the new source's branches. A worker

@@ -1,8 +1,8 @@
 """Point-cloud reduction: voxel-grid thinning and farthest-point sampling (FPS).
 
-FPS goes through fpsample's ``bucket_fps_kdline_sampling`` (QuickFPS), measured here at 10–11 ms for
-50k → 1024 points against 83 ms for Open3D's legacy ``farthest_point_down_sample`` (``bench/ingest.py``
-prints both). It is exact FPS (the textbook algorithm's samples, in its order) from its first sample,
+FPS goes through fpsample's ``bucket_fps_kdline_sampling`` (QuickFPS), several times faster than
+Open3D's legacy ``farthest_point_down_sample`` (``docs/performance.md``; ``bench/ingest.py`` prints
+both). It is exact FPS (the textbook algorithm's samples, in its order) from its first sample,
 and deterministic; but fpsample 1.0 reads ``start_idx`` in its k-d tree's order of the points, so the
 first sample is not ``points[start]`` (``tests/geometry`` holds both facts).
 """

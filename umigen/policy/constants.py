@@ -53,5 +53,5 @@ TRAIN_LOG_FILE = "train_log.jsonl"
 PICKLE_SUFFIXES = (".pt", ".pth", ".bin", ".pkl", ".pickle", ".ckpt")
 
 # glibc settings that stop DP3's point-encoder activations from being mmap'ed and unmapped every step
-# (1.3–1.9x faster training steps on CPU); they only act when set before the process starts.
+# (faster CPU training steps: docs/performance.md); they only act when set before the process starts.
 MALLOC_ENV: dict[str, str] = {"MALLOC_MMAP_MAX_": "0", "MALLOC_TRIM_THRESHOLD_": "100000000000"}

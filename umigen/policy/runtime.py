@@ -2,7 +2,8 @@
 
 DP3's point encoder allocates large activations every step; with glibc's defaults they are mmap'ed and
 unmapped each time. ``MALLOC_MMAP_MAX_=0 MALLOC_TRIM_THRESHOLD_=100000000000`` keeps them in the heap
-(1.3–1.9x faster training steps measured on CPU; 1.5x for the cpu preset in ``bench/policy.py``).
+(faster CPU training steps: ``docs/performance.md``; ``bench/policy.py --no-malloc-tuning`` against
+the default measures it).
 glibc reads them once, at process start, so a command that trains calls
 ``reexec_with_malloc_tuning()`` first thing: it re-executes the same command line with the variables
 set (``umigen train`` and ``bench/policy.py`` do). Setting them in the shell works too:

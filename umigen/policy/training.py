@@ -105,7 +105,8 @@ def _progress(enabled: bool) -> Progress:
 
 
 def make_optimizer(policy: torch.nn.Module, c: OptimizerConfig) -> torch.optim.AdamW:
-    """AdamW as one fused kernel over all parameters (4x faster than the per-parameter loop on CPU)."""
+    """AdamW as one fused kernel over all parameters (faster than the per-parameter loop on a CPU:
+    ``docs/performance.md``)."""
     return torch.optim.AdamW(
         policy.parameters(), lr=c.lr, betas=c.betas, eps=c.eps, weight_decay=c.weight_decay, fused=True
     )

@@ -1,9 +1,9 @@
 """1-D convolutions that run as one matrix product on small inputs (CPU inference with batch 1).
 
 For a (B, C, T) input with few output rows B·T_out — one action chunk being denoised — PyTorch's CPU
-convolution falls back to a slow im2col path (measured 0.4 ms for a 256-channel kernel-5 layer at
-T = 4, against 0.07 ms as ``unfold`` + one ``linear``). Above ``SMALL_ROWS`` rows (training batches)
-the ordinary convolution is used. Both paths compute the same function and both are differentiable;
+convolution falls back to a slow im2col path, several times slower than ``unfold`` + one ``linear``
+(``docs/performance.md``). Above ``SMALL_ROWS`` rows (training batches) the ordinary convolution is
+used. Both paths compute the same function and both are differentiable;
 the weights keep ``nn.Conv1d`` / ``nn.ConvTranspose1d`` layouts, so checkpoints do not depend on this.
 """
 

@@ -12,8 +12,9 @@ Each of the To frames is encoded to ``encoder_output_dim + state_mlp_dims[-1]`` 
 concatenation is the UNet's global condition. The observation encoding and every block's FiLM
 parameters are computed once per action chunk, not once per denoising step, and in eval mode the
 denoising pass runs as a TorchScript trace (one per input shape and device; it shares the module's
-weights, so it follows weight updates): 24% faster per step than eager on this CPU at batch 1, where
-the UNet is dominated by per-operator overhead. ``traced_inference = False`` turns it off.
+weights, so it follows weight updates): faster per step than eager on a CPU at batch 1, where the UNet
+is dominated by per-operator overhead (``docs/performance.md``; ``bench/policy.py`` prints both).
+``traced_inference = False`` turns it off.
 """
 
 from __future__ import annotations
@@ -140,7 +141,7 @@ class Diffusion3DPolicy(nn.Module):
                 try:
                     traced[key] = torch.jit.trace(_Denoise(self.unet), (sample, films), check_trace=False)
                 except (AttributeError, RuntimeError) as err:  # a torch without (working) tracing
-                    log.warning("denoising runs eagerly (~1.3x slower per step): tracing failed: %s", err)
+                    log.warning("denoising runs eagerly (slower per step): tracing failed: %s", err)
                     traced[key] = self.unet.denoise
         return traced[key]
 

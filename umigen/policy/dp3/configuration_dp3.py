@@ -6,12 +6,11 @@
 | cpu       | [64, 128, 256]    | 5          | 512    | 5.4 M               |
 
 Both keep DP3's point encoder, kernel 5, horizon 16, 2 observation steps, 8 executed actions and 100
-DDIM training steps. Measured by ``bench/policy.py`` on this 2-core CPU (1 torch thread, other jobs
-running, malloc tuned): train step at batch 64 — cpu 0.49 s, published 10.2 s; one action chunk at
-batch 1 — cpu 18–22 ms with the traced denoiser (19–27 ms eager, 36 ms with 10 DDIM steps; the
-machine's speed varies by ~25% from hour to hour), published 1.2 s. Five DDIM steps instead of ten
-halve the cpu latency; on the Lift smoke run they gave 14/20 against 15/20 successes. The number of
-steps is an inference-time choice: ``load_policy(path, num_inference_steps=10)``.
+DDIM training steps. ``cpu`` trains and acts on a CPU; its five DDIM steps instead of ten halve the
+latency of an action chunk for a small loss of success. Train-step and action-chunk timings of both,
+and the success rates of five and ten steps, are in ``docs/performance.md`` (``bench/policy.py``
+measures them again). The number of steps is an inference-time choice:
+``load_policy(path, num_inference_steps=10)``.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ iDP3 executes 15 of its 16 predicted actions and trains its DDIM scheduler on 50
 | cpu       | [64, 128, 256]   | 64            | 5          | 512    | 5.9 M  |
 
 The multi-stage encoder costs ~0.26 M multiply-adds per point at width 128 (six times DP3's), hence
-the narrower cpu encoder: one cpu action chunk takes ~23 ms here (``bench/policy.py``).
+the narrower cpu encoder (its action-chunk latency: ``docs/performance.md``, ``bench/policy.py``).
 """
 
 from __future__ import annotations
