@@ -29,7 +29,7 @@ def write_golden(case: Case) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description="Rewrite the golden files of tests/golden/cases.py.")
     parser.add_argument("names", nargs="*", help=f"cases to rewrite (default: all of {', '.join(CASES)})")
     names = parser.parse_args(argv).names or list(CASES)
     unknown = [n for n in names if n not in CASES]

@@ -16,7 +16,9 @@ The paper's steps, each generated frame ``t`` of each variant, and where they ar
 5. sample and pad (eq. ``fps``): farthest-point sampling to N, zero-padded with the kept count reported
    when fewer remain (``Clouds``).
 
-``View.of`` resolves a source's camera once (intrinsics, a known pose) and is the one check of it:
+The options are the spec's ``vao`` (``schemas.generation.VaoSpec``: ``depth_range_m``, ``occlusion``,
+``zbuffer_cell_px``, ``zbuffer_margin_m``, ``fill``, ``sampler``, ``voxel_m``). ``View.of`` resolves a
+source's camera once (intrinsics, a known pose) and is the one check of it:
 ``job.load_job`` calls it before anything is generated, ``generate_variants`` when it generates; both
 raise ``InputError``.
 
