@@ -50,15 +50,15 @@ def camera_poses(
     """``(T_base_cam (T, 4, 4) or None, wrist)``: a fixed camera's ``vao.camera.T_base_cam``; a wrist
     camera's ``T_base_ee @ T_ee_cam`` (the spec's ``T_ee_cam``, else the episode's) when the source's
     orientations are real, else the episode's recorded ``cam_pose``."""
-    cam = spec.vao.camera
-    if cam is not None and cam.mount == "fixed":
-        return np.broadcast_to(cam.T_base_cam.as_array(), T_base_ee.shape).copy(), False
-    T_ee_cam = cam.T_ee_cam if cam is not None and cam.T_ee_cam is not None else ep.meta.T_ee_cam
+    camera = spec.vao.camera
+    if camera is not None and camera.mount == "fixed":
+        return np.broadcast_to(camera.T_base_cam.as_array(), T_base_ee.shape).copy(), False
+    T_ee_cam = camera.T_ee_cam if camera is not None and camera.T_ee_cam is not None else ep.meta.T_ee_cam
     if T_ee_cam is not None and oriented:
         return T_base_ee @ T_ee_cam.as_array(), True
     if ep.cam_pose is not None:
         return pose7_to_matrix(ep.cam_pose), True
-    return None, cam is not None and cam.mount == "wrist"
+    return None, camera is not None and camera.mount == "wrist"
 
 
 def _check_dims(ep: Episode, spec: GenerationSpec, spec_path: Path | str) -> None:

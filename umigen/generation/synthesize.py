@@ -164,8 +164,8 @@ def generated_meta(
 
 
 def _ee_cam(spec: GenerationSpec, fallback: Transform | None) -> Transform | None:
-    cam = spec.vao.camera
-    return cam.T_ee_cam if cam is not None and cam.T_ee_cam is not None else fallback
+    camera = spec.vao.camera
+    return camera.T_ee_cam if camera is not None and camera.T_ee_cam is not None else fallback
 
 
 def generate_variants(
