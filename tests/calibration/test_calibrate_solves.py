@@ -3,7 +3,7 @@
 Realistic noise: detected board corners σ = 0.3 px per axis; the tracker's poses σ = 0.5 mm per axis
 and 0.03° per axis (a T265 at rest); touched points σ = 0.5 mm. The hand–eye views follow the advice of
 docs/calibrate.md: 60 views, tilts up to 40° about two axes, distances 0.25–0.6 m, aims spread over
-the board; 12 touched points over 0.4 × 0.6 m and 0.25 m of height.
+the board; 20 touched points over 0.4 × 0.6 m and 0.25 m of height, each held still for 1 s.
 """
 
 from __future__ import annotations
@@ -129,8 +129,12 @@ def test_hand_eye_needs_rotation_about_two_axes():
 TOUCHED_BASE_M = np.array(
     [[0.30, -0.30, 0.0], [0.70, -0.30, 0.0], [0.70, 0.30, 0.0], [0.30, 0.30, 0.0],
      [0.50, 0.0, 0.20], [0.55, -0.15, 0.05], [0.40, 0.15, 0.15], [0.65, 0.15, 0.02],
-     [0.35, -0.05, 0.25], [0.60, -0.25, 0.12], [0.45, 0.25, 0.08], [0.50, 0.05, 0.0]]
+     [0.35, -0.05, 0.25], [0.60, -0.25, 0.12], [0.45, 0.25, 0.08], [0.50, 0.05, 0.0],
+     [0.30, 0.0, 0.12], [0.70, 0.0, 0.12], [0.50, -0.30, 0.18], [0.50, 0.30, 0.18],
+     [0.40, -0.20, 0.22], [0.62, 0.22, 0.24], [0.42, 0.10, 0.0], [0.66, -0.10, 0.06]]
 )  # fmt: skip
+WORKSPACE_CORNERS_BASE_M = np.array([[x, y, z] for x in (0.3, 0.7) for y in (-0.3, 0.3) for z in (0.0, 0.25)])
+DWELL_S, TRACKER_HZ = 1.0, 200.0
 
 
 def write_touch_session(tmp_path: Path, seed: int, corrupt: int | None = None) -> tuple[Path, Path]:
@@ -146,9 +150,10 @@ def write_touch_session(tmp_path: Path, seed: int, corrupt: int | None = None) -
     ).as_matrix()
     T_base_ee[:, :3, 3] = TOUCHED_BASE_M + rng.normal(0, TOUCH_M, TOUCHED_BASE_M.shape)
     T_odom_tracker = compose(compose(invert(T_base_odom()), T_base_ee), invert(rig.T_tracker_ee()))
-    T_odom_tracker = noisy_tracker(T_odom_tracker, TRACKER_M, TRACKER_DEG, rng)
-    t_pose = np.ravel(np.column_stack([times - 0.5, times + 0.5]))
-    pose7 = np.repeat(matrix_to_pose7(T_odom_tracker), 2, axis=0)
+    held = np.arange(-DWELL_S / 2, DWELL_S / 2, 1 / TRACKER_HZ)  # the tip held still, the tracker at 200 Hz
+    t_pose = np.ravel(times[:, None] + held[None])
+    T_odom_tracker = noisy_tracker(np.repeat(T_odom_tracker, len(held), axis=0), TRACKER_M, TRACKER_DEG, rng)
+    pose7 = matrix_to_pose7(T_odom_tracker)
     poses = tmp_path / "poses.csv"
     np.savetxt(poses, np.column_stack([t_pose, pose7]), fmt="%.9f", delimiter=",",
                header="timestamp_s,tx,ty,tz,qx,qy,qz,qw", comments="")  # fmt: skip
@@ -161,14 +166,32 @@ def write_touch_session(tmp_path: Path, seed: int, corrupt: int | None = None) -
     return touches, poses
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_touched_points_recover_T_base_odom_within_1mm_and_0_2deg(tmp_path, seed):
-    touches, poses = write_touch_session(tmp_path, seed)
-    T, solve = solves.touched_points(touches, poses, rig.T_tracker_ee())
-    mm, deg = pose_error(T_base_odom(), T)
-    assert mm < 1.0 and deg < 0.2
-    assert solve.samples == len(TOUCHED_BASE_M) and solve.residuals["rms_mm"] < solve.thresholds["rms_mm"]
-    assert set(solve.inputs) == {"touches.csv", "poses.csv"}
+def workspace_error_mm(T_base_odom_true: np.ndarray, T: np.ndarray) -> float:
+    """The largest distance (mm) between a workspace corner mapped through the fitted ``T_base_odom`` and
+    the true one: the error where clouds are placed (a translation at ``odom``'s origin, wherever the
+    tracker started, mixes in the rotation error times that lever)."""
+    p_odom = apply(invert(T_base_odom_true), WORKSPACE_CORNERS_BASE_M)
+    return float(np.linalg.norm(apply(T, p_odom) - WORKSPACE_CORNERS_BASE_M, axis=1).max() * 1000)
+
+
+def test_touched_points_recover_T_base_odom_within_1mm_and_0_2deg_in_40_noise_draws(tmp_path):
+    for seed in range(40):
+        touches, poses = write_touch_session(tmp_path, seed)
+        T, solve = solves.touched_points(touches, poses, rig.T_tracker_ee())
+        _, deg = pose_error(T_base_odom(), T)
+        assert workspace_error_mm(T_base_odom(), T) < 1.0 and deg < 0.2, seed
+        assert solve.residuals["rms_mm"] < solve.thresholds["rms_mm"]
+    assert solve.samples == len(TOUCHED_BASE_M) and set(solve.inputs) == {"touches.csv", "poses.csv"}
+
+
+def test_holding_the_tip_still_averages_the_tracker_jitter(tmp_path):
+    errors_mm = {dwell_s: [] for dwell_s in (0.0, DWELL_S)}
+    for seed in range(10):
+        touches, poses = write_touch_session(tmp_path, seed)
+        for dwell_s, errors in errors_mm.items():
+            T, _ = solves.touched_points(touches, poses, rig.T_tracker_ee(), dwell_s=dwell_s)
+            errors.append(workspace_error_mm(T_base_odom(), T))
+    assert np.median(errors_mm[DWELL_S]) < 0.8 * np.median(errors_mm[0.0])
 
 
 def test_a_point_touched_at_the_wrong_mark_is_refused(tmp_path):

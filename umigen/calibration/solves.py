@@ -101,17 +101,20 @@ def touched_points(
     T_tracker_ee: np.ndarray,
     thresholds: PointFitThresholds | None = None,
     tip_ee_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    dwell_s: float = 0.5,
 ) -> tuple[np.ndarray, Solve]:
     """``T_base_odom`` from ``touches.csv`` (``timestamp_s,x_m,y_m,z_m``: when the tip touched which base
-    position) and the session's ``poses.csv`` on the same clock; the tip sits at ``tip_ee_m`` in ee."""
+    position) and the session's ``poses.csv`` on the same clock; the tip sits at ``tip_ee_m`` in ee and
+    is held still for ``dwell_s`` around each touch (``tip_at_touches``)."""
     thresholds = thresholds or PointFitThresholds()
     table = read_numeric_csv(Path(touches), TOUCH_COLUMNS)
     t_pose, T_odom_tracker = read_poses(Path(poses))
+    T_odom_ee = compose(T_odom_tracker, T_tracker_ee)
     try:
-        T_at = interpolate_poses(table[:, 0], t_pose, T_odom_tracker)
+        p_ee_tip = np.asarray(tip_ee_m, dtype=np.float64)
+        p_odom = tip_at_touches(table[:, 0], t_pose, T_odom_ee, p_ee_tip, dwell_s)
     except ValueError as err:
         raise InputError(touches, "timestamp_s", f"touches outside the poses' span ({err})") from None
-    p_odom = apply(compose(T_at, T_tracker_ee), np.asarray(tip_ee_m, dtype=np.float64)[None])[:, 0]
     try:
         fit = fit_rigid(table[:, 1:4], p_odom)
     except ValueError as err:
@@ -126,6 +129,20 @@ def touched_points(
         inputs={Path(touches).name: file_sha256(touches), Path(poses).name: file_sha256(poses)},
     )
     return fit.T_a_b, solve
+
+
+def tip_at_touches(
+    t_touch_s: np.ndarray, t_pose_s: np.ndarray, T_odom_ee: np.ndarray, p_ee_tip: np.ndarray, dwell_s: float
+) -> np.ndarray:
+    """The tip's position in ``odom`` (N, 3) at each touch time ``t_touch_s`` (N,): the mean of
+    ``p_odom = T_odom_ee(t) @ p_ee_tip`` over the pose stream ``T_odom_ee`` (K, 4, 4) stamped ``t_pose_s``
+    (K,) within ``dwell_s`` centred on the touch (and at the touch itself, interpolated), so the tracker's
+    jitter while the tip is held still averages out. ``dwell_s = 0`` reads the pose at the touch only."""
+    half_s = dwell_s / 2
+    held_s = [np.concatenate([[t], t_pose_s[np.abs(t_pose_s - t) <= half_s]]) for t in t_touch_s]
+    p_odom = apply(interpolate_poses(np.concatenate(held_s), t_pose_s, T_odom_ee), p_ee_tip[None])[:, 0]
+    counts = np.array([len(h) for h in held_s])
+    return np.add.reduceat(p_odom, np.cumsum(counts) - counts, axis=0) / counts[:, None]
 
 
 def board_at_base_pose(board_pose: Path, result: HandEye) -> tuple[np.ndarray, Solve]:

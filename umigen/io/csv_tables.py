@@ -47,6 +47,39 @@ def _read_numeric_csv(
     body = [(line, r) for line, r in enumerate(rows[1:], start=2) if any(c.strip() for c in r)]
     if not body:
         raise InputError(path, "rows", "no data rows")
+    out = _parse_clean(body, columns, limits)
+    if out is None:
+        out = _parse_naming_the_bad_cell(path, body, columns, limits)
+    if "timestamp_s" in columns:
+        bad = np.flatnonzero(np.diff(out[:, columns.index("timestamp_s")]) <= 0)
+        if bad.size:
+            line = body[int(bad[0]) + 1][0]
+            raise InputError(path, f"line {line}.timestamp_s", "timestamps must be strictly increasing")
+    return out, [line for line, _ in body]
+
+
+def _parse_clean(
+    body: list[tuple[int, list[str]]], columns: tuple[str, ...], limits: Limits
+) -> np.ndarray | None:
+    """The rows as (R, C) float64 in one vectorised parse, or None when any cell is missing, not a
+    number, not finite or out of its limits (then ``_parse_naming_the_bad_cell`` finds it)."""
+    try:
+        out = np.array([row for _, row in body], dtype=np.float64)
+    except ValueError:
+        return None
+    if out.shape != (len(body), len(columns)) or not np.isfinite(out).all():
+        return None
+    for j, column in enumerate(columns):
+        low, high = limits.get(column, (-np.inf, np.inf))
+        if not ((out[:, j] >= low) & (out[:, j] <= high)).all():
+            return None
+    return out
+
+
+def _parse_naming_the_bad_cell(
+    path: Path, body: list[tuple[int, list[str]]], columns: tuple[str, ...], limits: Limits
+) -> np.ndarray:
+    """The rows parsed cell by cell, raising ``InputError`` at the first bad one (file, line, column)."""
     out = np.empty((len(body), len(columns)))
     for i, (line, row) in enumerate(body):
         if len(row) != len(columns):
@@ -62,12 +95,7 @@ def _read_numeric_csv(
             if not low <= value <= high:
                 raise InputError(path, f"line {line}.{columns[j]}", f"{cell} is outside [{low:g}, {high:g}]")
             out[i, j] = value
-    if "timestamp_s" in columns:
-        bad = np.flatnonzero(np.diff(out[:, columns.index("timestamp_s")]) <= 0)
-        if bad.size:
-            line = body[int(bad[0]) + 1][0]
-            raise InputError(path, f"line {line}.timestamp_s", "timestamps must be strictly increasing")
-    return out, [line for line, _ in body]
+    return out
 
 
 def read_pose_csv(path: Path, cut_short: bool = False) -> np.ndarray:
