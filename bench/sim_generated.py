@@ -40,9 +40,10 @@ sys.path.insert(0, str(ROOT))
 
 from tasks.sim import generate_from
 from umigen.sim import ROBOTS, collect_expert_episodes
-from umigen.sim.generation_specs import PLACED, VAO_VARIANTS, random_placements, vao_variant
+from umigen.sim.generation_specs import VAO_VARIANTS, random_placements, vao_variant
 from umigen.sim.parallel import run_jobs
 from umigen.sim.replay import ReplayResult, replay_parallel
+from umigen.sim.spec import generated_tasks
 
 UNSEEN_GOAL = 0.03
 NN_GOAL_RATIO = 1.5
@@ -172,7 +173,7 @@ def write_atomic(path: Path, text: str) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", nargs="+", default=list(PLACED), choices=list(PLACED))
+    parser.add_argument("--tasks", nargs="+", default=list(generated_tasks()), choices=generated_tasks())
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
     parser.add_argument("--sources", type=int, default=2)
     parser.add_argument("--placements", type=int, default=4)

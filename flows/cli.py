@@ -20,6 +20,10 @@ from flows.cli_support import Progress, Results, Session, Verbose, user_errors
 from flows.cli_support import names as _names
 from flows.cli_viz import viz_app
 from flows.experiment import experiment_app
+from schemas.policy import policy_names
+
+POLICY_CHOICES = " | ".join(policy_names())
+"""The registered policies (``schemas.policy.POLICIES``), as --policy's help lists them."""
 
 app = typer.Typer(
     help="UMIGen: handheld sessions → calibrated episodes → generated demos (DemoGen + VAO) → Lance datasets"
@@ -191,7 +195,7 @@ def generate(
 def train(
     dataset: Annotated[str, typer.Option(help="URI, URI@<version> or URI@<tag>")],
     out: Annotated[Path, typer.Option("--out", "-o", help="checkpoint folder")],
-    policy: Annotated[str, typer.Option(help="dp3 | idp3")] = "dp3",
+    policy: Annotated[str, typer.Option(help=POLICY_CHOICES)] = "dp3",
     obs: Annotated[str, typer.Option(help="camera whose cloud the policy sees: wrist | front")] = "wrist",
     frame: Annotated[
         str | None, typer.Option(help="frame of the cloud: base | cam (default: dp3 base, idp3 cam)")
@@ -334,7 +338,7 @@ def pipeline(
     address: Address = None,
     workers: Workers = None,
     train: Annotated[bool, typer.Option(help="also train a policy on the generated version")] = False,
-    policy: Annotated[str, typer.Option(help="dp3 | idp3 (with --train)")] = "dp3",
+    policy: Annotated[str, typer.Option(help=f"{POLICY_CHOICES} (with --train)")] = "dp3",
     steps: Annotated[int, typer.Option(help="training steps (with --train)")] = 3000,
     evaluate: Annotated[bool, typer.Option(help="also evaluate the trained policy")] = False,
     task: Annotated[list[str] | None, typer.Option(help="sim task to evaluate on (repeat)")] = None,

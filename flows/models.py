@@ -8,7 +8,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from schemas.bounds import MAX_IMAGE_PX, MAX_POINTS, MAX_VOXEL_M
-from schemas.policy import TrainConfig
+from schemas.policy import PolicyName, TrainConfig
 from tasks import tables
 
 DEFAULT_WORK_DIR = Path("runs/example")
@@ -112,7 +112,7 @@ class TrainSettings(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    policy: Literal["dp3", "idp3"] = "dp3"
+    policy: PolicyName = "dp3"
     preset: str = "cpu"
     steps: int = Field(default=3000, ge=1)
     batch_size: int = Field(default=128, ge=1)

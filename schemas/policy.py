@@ -1,7 +1,9 @@
 """Typed configuration of the 3D diffusion policies (DP3, iDP3), their training, and evaluation reports.
 
 A policy's config is what its checkpoint's ``config.json`` holds; with the weights it rebuilds the policy
-exactly. ``ShapeMeta`` is the diffusion_policy-style contract between dataset, policy and environment:
+exactly. Policies are registered by name (``register_policy``, ``POLICIES``): a ``PolicyConfig`` field
+takes the config of any registered one, chosen by its ``type`` (docs/extending.md). ``ShapeMeta`` is
+the diffusion_policy-style contract between dataset, policy and environment:
 
 - ``obs.point_cloud``: ``(N, C)`` per frame, C = 3 (xyz) or 6 (xyz + rgb scaled to [0, 1])
 - ``obs.agent_pos``:   ``(S,)`` proprioception, e.g. (10,) = ee xyz + rot6d + gripper opening
@@ -13,10 +15,23 @@ OpenCV), as in DESIGN.md §3; actions and ``agent_pos`` are always in the base f
 
 from __future__ import annotations
 
+import functools
+import operator
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, ClassVar, Literal, TypeVar, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    PlainValidator,
+    SerializeAsAny,
+    TypeAdapter,
+    model_validator,
+)
 
 Camera = Literal["wrist", "front"]
 Frame = Literal["base", "cam"]
@@ -117,12 +132,26 @@ class NoiseSchedulerConfig(_Strict):
     prediction_type: Literal["sample", "epsilon"] = "sample"
 
 
-class _DiffusionPolicyConfig(_Strict):
-    """What DP3 and iDP3 share: the observation contract, the conditional 1-D UNet and the scheduler.
+class PolicyPreset(_Strict):
+    """One preset of a policy: ``num_points`` (N) per cloud and the config ``fields`` it sets."""
+
+    num_points: int = Field(ge=1)
+    fields: dict[str, Any] = {}
+
+
+class DiffusionPolicyConfig(_Strict):
+    """What every policy (DP3, iDP3) shares: the observation contract, the conditional 1-D UNet and the
+    scheduler; each policy is a subclass registered by its ``type`` (``register_policy``).
 
     The UNet denoises ``horizon`` actions conditioned (FiLM) on the features of ``n_obs_steps`` frames;
     ``n_action_steps`` of them, starting at the last observed frame, are executed.
+
+    A subclass declares ``type`` (its name, as a ``Literal`` default), ``presets`` (one per ``Preset``)
+    and, if a cloud in some frame implies other fields, ``frame_fields`` (frame -> fields).
     """
+
+    presets: ClassVar[dict[Preset, PolicyPreset]]
+    frame_fields: ClassVar[dict[Frame, dict[str, Any]]] = {}
 
     shape_meta: ShapeMeta
     points: PointCloudConfig = PointCloudConfig()
@@ -138,9 +167,10 @@ class _DiffusionPolicyConfig(_Strict):
     normalize_points: bool = True
     scheduler: NoiseSchedulerConfig = NoiseSchedulerConfig()
     num_inference_steps: int = Field(default=10, ge=1)
+    type: str  # last: a subclass's own fields follow its name in config.json
 
     @model_validator(mode="after")
-    def _unet(self) -> _DiffusionPolicyConfig:
+    def _unet(self) -> DiffusionPolicyConfig:
         if self.n_obs_steps + self.n_action_steps - 1 > self.horizon:
             raise ValueError("n_obs_steps + n_action_steps - 1 must not exceed horizon")
         factor = 2 ** (len(self.down_dims) - 1)
@@ -154,11 +184,98 @@ class _DiffusionPolicyConfig(_Strict):
             raise ValueError("num_inference_steps must not exceed scheduler.num_train_timesteps")
         return self
 
+    @classmethod
+    def from_preset(
+        cls: type[Config],
+        preset: Preset = "cpu",
+        *,
+        state_dim: int = 10,
+        action_dim: int = 10,
+        num_points: int | None = None,
+        camera: Camera = "wrist",
+        frame: Frame | None = None,
+        color: bool = False,
+        **overrides: Any,
+    ) -> Config:
+        """A config of this policy for ``preset`` on ``camera``'s cloud in ``frame`` (default: the
+        policy's own); ``overrides`` replace any other field."""
+        sizes = cls.presets[preset]
+        frame = frame or cls.model_fields["points"].default.frame
+        meta = ShapeMeta.make(num_points or sizes.num_points, state_dim, action_dim, color)
+        fields = {"points": PointCloudConfig(camera=camera, frame=frame), **sizes.fields}
+        return cls(shape_meta=meta, **{**fields, **cls.frame_fields.get(frame, {}), **overrides})
 
-class DP3Config(_DiffusionPolicyConfig):
+
+Config = TypeVar("Config", bound=DiffusionPolicyConfig)
+
+
+@dataclass(frozen=True)
+class RegisteredPolicy:
+    """A policy of the registry: its ``name`` (its config's ``type``), its ``config`` class, and the
+    ``implementation`` module holding its model ``<X>Policy`` (for a config class ``<X>Config``) and
+    ``make_processor(config)``, which ``umigen.policy.factory`` imports when it builds one."""
+
+    name: str
+    config: type[DiffusionPolicyConfig]
+    implementation: str
+
+
+POLICIES: dict[str, RegisteredPolicy] = {}
+"""Every policy by name, in registration order: what the factory builds, the command line offers and
+a ``PolicyConfig`` field accepts."""
+
+
+def register_policy(name: str, implementation: str | None = None) -> Callable[[type[Config]], type[Config]]:
+    """Class decorator: register a ``DiffusionPolicyConfig`` subclass as policy ``name`` (LeRobot's
+    ``register_subclass``); ``implementation`` defaults to the config class's own module."""
+
+    def register(config: type[Config]) -> type[Config]:
+        declared = config.model_fields["type"].default
+        if declared != name:
+            raise ValueError(f"{config.__name__}.type must default to {name!r}, got {declared!r}")
+        if set(config.presets) != set(get_args(Preset)):
+            raise ValueError(f"{config.__name__}.presets must be {', '.join(get_args(Preset))}")
+        if name in POLICIES and POLICIES[name].config is not config:
+            raise ValueError(f"policy {name!r} is already registered by {POLICIES[name].config.__name__}")
+        POLICIES[name] = RegisteredPolicy(name, config, implementation or config.__module__)
+        return config
+
+    return register
+
+
+def registered_policy(name: str) -> RegisteredPolicy:
+    """The policy registered as ``name``, or ValueError naming the known ones."""
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; known: {sorted(POLICIES)}")
+    return POLICIES[name]
+
+
+def policy_names() -> tuple[str, ...]:
+    """The registered policies' names, in registration order."""
+    return tuple(POLICIES)
+
+
+@register_policy("dp3", implementation="umigen.policy.dp3")
+class DP3Config(DiffusionPolicyConfig):
     """DP3 (Ze et al. 2024): per-point MLP ``encoder_dims`` with LayerNorm + ReLU, max-pool, Linear +
     LayerNorm to ``encoder_output_dim``; clouds optionally cropped to ``crop``, then farthest-point
-    sampled. The defaults (here and in the shared fields) are DP3's published ones."""
+    sampled. The defaults (here and in the shared fields) are DP3's published ones.
+
+    Presets (both keep DP3's point encoder, kernel 5, horizon 16, 2 observation steps, 8 executed
+    actions and 100 DDIM training steps; their timings: docs/policies.md):
+
+    | preset    | down_dims         | DDIM steps | points | params (A = S = 10) |
+    |-----------|-------------------|------------|--------|---------------------|
+    | published | [512, 1024, 2048] | 10         | 512    | 255.2 M             |
+    | cpu       | [64, 128, 256]    | 5          | 512    | 5.4 M               |
+    """
+
+    presets: ClassVar[dict[Preset, PolicyPreset]] = {
+        "published": PolicyPreset(
+            num_points=512, fields={"down_dims": (512, 1024, 2048), "num_inference_steps": 10}
+        ),
+        "cpu": PolicyPreset(num_points=512, fields={"down_dims": (64, 128, 256), "num_inference_steps": 5}),
+    }
 
     type: Literal["dp3"] = "dp3"
     encoder_dims: tuple[int, ...] = Field(default=(64, 128, 256), min_length=1)
@@ -173,7 +290,8 @@ class DP3Config(_DiffusionPolicyConfig):
         return self
 
 
-class IDP3Config(_DiffusionPolicyConfig):
+@register_policy("idp3", implementation="umigen.policy.idp3")
+class IDP3Config(DiffusionPolicyConfig):
     """iDP3 (Ze et al. 2024b): ``num_stages`` Conv1d stages of width ``encoder_hidden_dim``, each joining
     local and max-pooled global features, on the camera's own view in its frame, in iDP3's order:
     depth clipped to ``depth_range_m``, thinned to one point per ``voxel_m`` voxel, then N points drawn
@@ -181,7 +299,28 @@ class IDP3Config(_DiffusionPolicyConfig):
     cloud is not normalised, its scheduler has 50 training steps); ``depth_range_m`` is iDP3's range
     for its close-range camera, [0.01, 0.5] m (its head camera's is [0.1, 1.0]): a wrist camera sees
     the fingers at ~4.5 cm, a drawer front at ~2 cm and the table within ~0.35 m, while the floor
-    beyond the table edge, the outliers the clip is for, lies past 1 m."""
+    beyond the table edge, the outliers the clip is for, lies past 1 m.
+
+    Presets (both on the wrist camera's own view in the camera frame; a cloud in the base frame has no
+    depth clip; their timings: docs/policies.md):
+
+    | preset    | down_dims        | encoder width | DDIM steps | points | params |
+    |-----------|------------------|---------------|------------|--------|--------|
+    | published | [256, 512, 1024] | 128           | 10         | 4096   | 68.8 M |
+    | cpu       | [64, 128, 256]   | 64            | 5          | 512    | 5.9 M  |
+    """
+
+    presets: ClassVar[dict[Preset, PolicyPreset]] = {
+        "published": PolicyPreset(
+            num_points=4096,
+            fields={"down_dims": (256, 512, 1024), "num_inference_steps": 10, "encoder_hidden_dim": 128},
+        ),
+        "cpu": PolicyPreset(
+            num_points=512,
+            fields={"down_dims": (64, 128, 256), "num_inference_steps": 5, "encoder_hidden_dim": 64},
+        ),
+    }
+    frame_fields: ClassVar[dict[Frame, dict[str, Any]]] = {"base": {"depth_range_m": None}}
 
     type: Literal["idp3"] = "idp3"
     points: PointCloudConfig = PointCloudConfig(frame="cam")
@@ -208,7 +347,40 @@ class IDP3Config(_DiffusionPolicyConfig):
         return self
 
 
-PolicyConfig = Annotated[DP3Config | IDP3Config, Field(discriminator="type")]
+@functools.cache
+def _tagged_union(configs: tuple[type[DiffusionPolicyConfig], ...]) -> TypeAdapter[DiffusionPolicyConfig]:
+    """pydantic's discriminated union (on ``type``) of ``configs``."""
+    return TypeAdapter(Annotated[functools.reduce(operator.or_, configs), Field(discriminator="type")])
+
+
+def _registered_config(value: Any) -> DiffusionPolicyConfig:
+    """A config of a registered policy, validated by the discriminated union of the registry as it
+    stands (its errors name the tag: ``policy.dp3.horizon``)."""
+    return _tagged_union(tuple(p.config for p in POLICIES.values())).validate_python(value)
+
+
+class _RegisteredSchema:
+    """The JSON schema of a ``PolicyConfig``: one of the registered configs'."""
+
+    def __get_pydantic_json_schema__(self, schema: Any, handler: Any) -> dict[str, Any]:
+        return {"oneOf": [handler(p.config.__pydantic_core_schema__) for p in POLICIES.values()]}
+
+
+def _registered_name(name: str) -> str:
+    registered_policy(name)
+    return name
+
+
+PolicyConfig = Annotated[
+    SerializeAsAny[DiffusionPolicyConfig], PlainValidator(_registered_config), _RegisteredSchema()
+]
+"""A field holding any registered policy's config, chosen by its ``type`` (DP3Config, IDP3Config, …)."""
+PolicyName = Annotated[
+    str,
+    AfterValidator(_registered_name),
+    Field(json_schema_extra=lambda schema: schema.update(enum=list(POLICIES))),
+]
+"""A field naming a registered policy."""
 
 
 class PolicyFile(_Strict):

@@ -15,12 +15,11 @@ from prefect import task
 from pydantic import ValidationError
 
 from schemas import InputError
-from schemas.policy import Camera, EvalReport, Frame, OptimizerConfig, Preset, TrainConfig
+from schemas.policy import Camera, EvalReport, Frame, OptimizerConfig, Preset, TrainConfig, policy_names
 from storage.location import storage_options
 from storage.read import DatasetRef, open_episodes, open_version
 from tasks.caching import cached, fingerprint
 from tasks.optional import require
-from umigen.policy.factory import POLICIES
 
 PRESETS, CAMERAS, FRAMES = get_args(Preset), get_args(Camera), get_args(Frame)
 
@@ -45,7 +44,7 @@ def train_config(
     """A ``TrainConfig`` of ``policy``'s ``preset`` (``umigen.policy.make_config``) on the ``obs``
     camera's cloud in ``frame`` (default: the policy's own, DP3 base and iDP3 cam), other fields given."""
     make_config = require("umigen.policy", "make_config", "policy")
-    choices = {"--policy": (policy, POLICIES), "--preset": (preset, PRESETS), "--obs": (obs, CAMERAS)}
+    choices = {"--policy": (policy, policy_names()), "--preset": (preset, PRESETS), "--obs": (obs, CAMERAS)}
     choices["--frame"] = (frame or "base", FRAMES)
     for option, (value, allowed) in choices.items():
         if value not in allowed:

@@ -10,10 +10,10 @@ from schemas.camera import Intrinsics
 from umigen.geometry.transforms import pose7_to_matrix, rot_z, translation
 from umigen.sim.actions import pose_vector, to_robosuite, vector_pose
 from umigen.sim.cameras import CameraFrame, check_depth, frame_points, sample_cloud, view_cloud_cam
-from umigen.sim.env import PrivilegedState
 from umigen.sim.experts.base import Expert, Phase, down_pose, grip, nearest_yaw, yaw_of
 from umigen.sim.fidelity import symmetric_nn_distance, unseen_share
 from umigen.sim.scene import apply_placement, poses_array, poses_from_array
+from umigen.sim.sim_env import PrivilegedState
 from umigen.sim.spec import ROBOTS, SPECS, TASKS, task_spec
 
 K84 = Intrinsics(width=84, height=84, fx=54.7, fy=54.7, cx=41.5, cy=41.5)

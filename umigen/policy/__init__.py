@@ -1,15 +1,17 @@
-"""3D diffusion policies (DP3, iDP3): configs, training from Lance datasets, seeded sim evaluation.
+"""3D diffusion policies (DP3, iDP3, any registered one): training from Lance datasets, seeded sim
+evaluation.
 
 Public API (torch, diffusers and Lance are imported on first use, not by ``import umigen.policy``):
 
-- ``make_config(name, preset="cpu", **kw)``: a typed ``DP3Config`` / ``IDP3Config`` (``schemas.policy``)
+- ``make_config(name, preset="cpu", **kw)``: the typed config of a registered policy (``schemas.policy``)
 - ``train(TrainConfig) -> Path``: the final checkpoint directory
 - ``load_policy(path)``: a policy from a checkpoint (safetensors + JSON only)
 - ``evaluate(checkpoint, task, robots, trials, seed) -> EvalReport``
 - ``reexec_with_malloc_tuning()``: restart a CPU training command with glibc tuned for it
 
-Layout: ``dp3/`` and ``idp3/`` each hold ``configuration_*``, ``modeling_*`` and ``processor_*`` behind
-``factory``; ``common/`` the shared UNet, normaliser, EMA and preprocessing; ``constants`` the names.
+Layout: ``dp3/`` and ``idp3/`` each hold ``modeling_*`` and ``processor_*``, built by ``factory`` from
+the config class registered in ``schemas.policy`` (docs/extending.md adds one); ``common/`` the shared
+UNet, normaliser, EMA and preprocessing; ``constants`` the names.
 """
 
 from __future__ import annotations

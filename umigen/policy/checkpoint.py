@@ -4,7 +4,7 @@
       last                              # text: the name of the newest complete checkpoint
       000500/
         pretrained_model/               # what inference loads (``load_policy``)
-          config.json                   # {"format": "umigen-policy/1", "policy": DP3Config | IDP3Config}
+          config.json                   # {"format": "umigen-policy/1", "policy": a registered policy config}
           model.safetensors             # EMA weights + normaliser buffers (normalizer.fields.*)
           train_config.json             # the TrainConfig of the run
         training_state/                 # what ``resume`` needs besides the above

@@ -24,7 +24,7 @@ import pyarrow as pa
 import torch
 
 from schemas import InputError
-from schemas.policy import DP3Config, IDP3Config, TrainConfig
+from schemas.policy import DiffusionPolicyConfig, TrainConfig
 from umigen.policy.common.points import CloudProcessor
 from umigen.policy.constants import (
     ACTION,
@@ -65,7 +65,7 @@ def open_frames(spec: str, storage_options: dict[str, str] | None = None) -> lan
         raise InputError(path, "version" if version is not None else "uri", f"{what} ({err})") from None
 
 
-def point_column(config: DP3Config | IDP3Config, columns: list[str], path: str) -> str:
+def point_column(config: DiffusionPolicyConfig, columns: list[str], path: str) -> str:
     """The column of ``columns`` holding ``config``'s cloud (``constants.POINT_COLUMNS``), or
     InputError naming the dataset's missing column."""
     candidates = POINT_COLUMNS[(config.points.camera, config.points.frame)]
@@ -167,7 +167,7 @@ class TrainingData:
         self.cloud_columns = [self.column, count] if count in self.ds.schema.names else [self.column]
         self.points, self.kept = self._load_clouds() if config.loader == "memory" else (None, None)
 
-    def _check_dims(self, policy: DP3Config | IDP3Config) -> None:
+    def _check_dims(self, policy: DiffusionPolicyConfig) -> None:
         meta = policy.shape_meta
         for name, values, want in (
             (OBS_STATE, self.state, meta.state_dim),

@@ -1,8 +1,10 @@
-"""The policy registry: name → configuration, modeling and processor modules, imported only when used.
+"""The policy factory: a registered policy's config, model and processor, by name.
 
-Each policy ``<name>`` lives in ``umigen/policy/<name>/`` as ``configuration_<name>.make_config``
-(presets), ``modeling_<name>`` (the ``nn.Module``) and ``processor_<name>.make_processor`` (raw cloud →
-policy input), LeRobot's layout. Importing this module does not import torch.
+The registry is ``schemas.policy.POLICIES``: a config class registered by name (``register_policy``).
+The factory builds from it, importing on first use the policy's implementation module, which holds the
+model ``<X>Policy`` of config class ``<X>Config`` (LeRobot's naming) and ``make_processor(config)``
+(raw cloud → policy input). DP3 and iDP3 live in ``umigen/policy/dp3/`` and ``umigen/policy/idp3/``
+(``modeling_*``, ``processor_*``). Importing this module does not import torch.
 """
 
 from __future__ import annotations
@@ -11,35 +13,33 @@ import importlib
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
-from schemas.policy import DP3Config, IDP3Config
+from schemas.policy import DiffusionPolicyConfig, Preset, registered_policy
 
 if TYPE_CHECKING:
     from umigen.policy.common.diffusion import Diffusion3DPolicy
     from umigen.policy.common.points import CloudProcessor
 
-POLICIES: dict[str, str] = {"dp3": "DP3Policy", "idp3": "IDP3Policy"}
+
+def _implementation(name: str) -> ModuleType:
+    return importlib.import_module(registered_policy(name).implementation)
 
 
-def _module(name: str, part: str) -> ModuleType:
-    if name not in POLICIES:
-        raise ValueError(f"unknown policy {name!r}; known: {sorted(POLICIES)}")
-    return importlib.import_module(f"umigen.policy.{name}.{part}_{name}")
-
-
-def make_config(name: str, preset: str = "cpu", **kwargs: Any) -> DP3Config | IDP3Config:
-    """A typed config of policy ``name`` from one of its presets (``published`` or ``cpu``)."""
-    return _module(name, "configuration").make_config(preset, **kwargs)
+def make_config(name: str, preset: Preset = "cpu", **kwargs: Any) -> DiffusionPolicyConfig:
+    """A typed config of policy ``name`` from one of its presets (``published`` or ``cpu``); see
+    ``DiffusionPolicyConfig.from_preset`` for ``kwargs``."""
+    return registered_policy(name).config.from_preset(preset, **kwargs)
 
 
 def policy_class(name: str) -> type[Diffusion3DPolicy]:
-    return getattr(_module(name, "modeling"), POLICIES[name])
+    model = registered_policy(name).config.__name__.removesuffix("Config") + "Policy"
+    return getattr(_implementation(name), model)
 
 
-def make_policy(config: DP3Config | IDP3Config) -> Diffusion3DPolicy:
+def make_policy(config: DiffusionPolicyConfig) -> Diffusion3DPolicy:
     """A freshly initialised policy (identity normaliser) for ``config``."""
     return policy_class(config.type)(config)
 
 
-def make_processor(config: DP3Config | IDP3Config) -> CloudProcessor:
+def make_processor(config: DiffusionPolicyConfig) -> CloudProcessor:
     """The raw-frame (M, 6) → policy-input (N, C) preprocessing of ``config``'s policy."""
-    return _module(config.type, "processor").make_processor(config)
+    return _implementation(config.type).make_processor(config)

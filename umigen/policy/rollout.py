@@ -21,7 +21,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
-from schemas.policy import DP3Config, IDP3Config
+from schemas.policy import DiffusionPolicyConfig
 from umigen.policy.common.points import CloudProcessor
 from umigen.policy.constants import OBS_POINTS, OBS_STATE, SIM_CLOUDS
 
@@ -41,7 +41,7 @@ class Env(Protocol):
 class ObservationWindow:
     """The last ``n_obs_steps`` preprocessed observations of a rollout, as a batch of one."""
 
-    def __init__(self, config: DP3Config | IDP3Config, processor: CloudProcessor) -> None:
+    def __init__(self, config: DiffusionPolicyConfig, processor: CloudProcessor) -> None:
         self.attribute, self.count_attribute = SIM_CLOUDS[(config.points.camera, config.points.frame)]
         self.processor = processor
         self.rng = np.random.default_rng(0)
@@ -80,7 +80,7 @@ def actor(policy: Any, generator: torch.Generator) -> Policy:
     return act
 
 
-def observed_points(config: DP3Config | IDP3Config) -> int:
+def observed_points(config: DiffusionPolicyConfig) -> int:
     """How many points per frame the policy's camera must deliver (before its own processing)."""
     return config.points.source_points or config.shape_meta.num_points
 

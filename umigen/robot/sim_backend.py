@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from umigen.sim.actions import pose_vector
-from umigen.sim.env import SimEnv, SimObservation
+from umigen.sim.sim_env import SimEnv, SimObservation
 
 
 class SimBackend:

@@ -14,8 +14,8 @@ Importing this package does not import robosuite or MuJoCo; building an environm
 """
 
 from umigen.sim.collect import collect_expert_episodes, expert_successes
-from umigen.sim.env import PrivilegedState, SimEnv, SimObservation
 from umigen.sim.replay import ReplayResult, replay_all, replay_episode
+from umigen.sim.sim_env import PrivilegedState, SimEnv, SimObservation
 from umigen.sim.spec import ROBOTS, TASKS
 
 __all__ = [

@@ -24,9 +24,9 @@ import numpy as np
 
 from schemas.episode import Episode, EpisodeMeta
 from schemas.transform import Transform
-from umigen.sim.env import SimEnv, SimObservation
 from umigen.sim.experts import make_expert
 from umigen.sim.scene import poses_array
+from umigen.sim.sim_env import SimEnv, SimObservation
 from umigen.sim.spec import CONTROL_FREQ_HZ
 
 HOLD_STEPS = 3

@@ -3,7 +3,9 @@
 What a user annotates by hand on a handheld demo — the manipulated object's box at rest, and the
 stages — is read here from a simulated episode's ``extras["object_poses"]``, its gripper events and the
 end-effector's distance to the objects, so generated demos can be replayed against the simulator
-(``umigen.sim.replay``). Specs use ``rest: static`` (the wrist-camera case) and absolute actions.
+(``umigen.sim.replay``). Specs use ``rest: static`` (the wrist-camera case) and absolute actions. A
+task's record (``umigen.sim.spec.TaskSpec.generation``) names the object its placements move, their
+range and the function below that annotates its episodes.
 
 - **Lift**: approach (motion), then one skill on the cube to the end.
 - **PickPlaceCan**: approach (motion); grasp and lift (skill on the can, which the wrist camera often
@@ -20,10 +22,8 @@ import numpy as np
 from schemas.episode import Episode
 from umigen.segmentation.auto import approach_start, gripper_events
 from umigen.sim.experts.can import CARRY_Z
-from umigen.sim.spec import DEPTH_RANGE_M
+from umigen.sim.spec import DEPTH_RANGE_M, SPECS, Generation, generated_tasks, resolve
 
-PLACED: dict[str, tuple[str, float]] = {"Lift": ("cube", 0.05), "PickPlaceCan": ("can", 0.03)}
-"""Task → (the object a placement moves, the half-range of its x and y offsets in m)."""
 VAO_VARIANTS: dict[str, dict[str, Any] | None] = {
     "off": None,
     "on": {},
@@ -40,9 +40,9 @@ CARRY_BAND_M = 0.02  # within this of CARRY_Z the end-effector is carrying
 
 def random_placements(task: str, n: int, seed: int = 0) -> list[dict[str, list[float]]]:
     """``n`` placements moving ``task``'s object by uniform x, y offsets within its range."""
-    name, reach = _placed(task)
-    offsets = np.random.default_rng(seed).uniform(-reach, reach, (n, 2))
-    return [{name: [float(x), float(y), 0.0]} for x, y in offsets]
+    recipe = _recipe(task)
+    offsets = np.random.default_rng(seed).uniform(-recipe.reach_m, recipe.reach_m, (n, 2))
+    return [{recipe.placed: [float(x), float(y), 0.0]} for x, y in offsets]
 
 
 def generation_spec(
@@ -50,11 +50,10 @@ def generation_spec(
 ) -> dict[str, Any]:
     """A spec (as YAML-ready data) generating ``placements`` from ``episode``, stored in ``dataset``, with
     the VAO settings ``VAO_VARIANTS[vao]``; its name is ``<task>-vao-<vao>``."""
-    _placed(episode.meta.task)
+    recipe = _recipe(episode.meta.task)
     if vao not in VAO_VARIANTS:
         raise ValueError(f"unknown VAO variant {vao!r}; known: {sorted(VAO_VARIANTS)}")
-    build = lift_parts if episode.meta.task == "Lift" else can_parts
-    objects, stages = build(episode)
+    objects, stages = resolve(recipe.parts)(episode)
     options = VAO_VARIANTS[vao]
     return {
         "name": f"{episode.meta.task.lower()}-vao-{vao}",
@@ -117,10 +116,11 @@ def can_parts(episode: Episode) -> tuple[list[dict], list[dict]]:
     return objects, stages
 
 
-def _placed(task: str) -> tuple[str, float]:
-    if task not in PLACED:
-        raise ValueError(f"no generation spec for sim task {task!r}; known: {sorted(PLACED)}")
-    return PLACED[task]
+def _recipe(task: str) -> Generation:
+    spec = SPECS.get(task)
+    if spec is None or spec.generation is None:
+        raise ValueError(f"no generation spec for sim task {task!r}; known: {sorted(generated_tasks())}")
+    return spec.generation
 
 
 def _box(centre: np.ndarray, lo: tuple[float, ...], hi: tuple[float, ...]) -> list[list[float]]:

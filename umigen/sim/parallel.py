@@ -1,7 +1,7 @@
 """Run simulator jobs in parallel, each in a fresh spawned process.
 
-A process holds at most one rendering environment (``umigen.sim.envs``), so every job gets its own
-process (``max_tasks_per_child=1``) started with ``spawn`` (a forked render context is unusable).
+A process holds at most one rendering environment (``umigen.sim.robosuite_env``), so every job gets its
+own process (``max_tasks_per_child=1``) started with ``spawn`` (a forked render context is unusable).
 """
 
 from __future__ import annotations

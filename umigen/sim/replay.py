@@ -27,10 +27,10 @@ import numpy as np
 from schemas.episode import Episode
 from umigen.geometry import farthest_point_indices
 from umigen.sim.cameras import CameraFrame, frame_points
-from umigen.sim.env import SimEnv
 from umigen.sim.fidelity import symmetric_nn_distance, unseen_share
 from umigen.sim.parallel import run_jobs
 from umigen.sim.scene import apply_placement, poses_from_array
+from umigen.sim.sim_env import SimEnv
 from umigen.sim.spec import DEPTH_RANGE_M, TaskSpec, task_spec
 
 

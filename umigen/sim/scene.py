@@ -87,10 +87,12 @@ def write_poses(env: Any, spec: TaskSpec, poses: dict[str, np.ndarray]) -> None:
         body = sim.model.body_name2id(obj.body)
         sim.model.body_pos[body] = pos
         sim.model.body_quat[body] = quat
-        if spec.name == "PickPlaceCan" and obj.name == "bin":
+        if obj.success_pos_attr is not None:
             if not np.allclose(poses[obj.name][:3, :3], np.eye(3), atol=1e-6):
-                raise ValueError("PickPlaceCan's bin cannot turn: robosuite's success test is axis-aligned")
-            env.bin2_pos = pos.copy()  # the task's success test reads the bin position from here
+                raise ValueError(
+                    f"{spec.name}'s {obj.name} cannot turn: robosuite's success test is axis-aligned"
+                )
+            setattr(env, obj.success_pos_attr, pos.copy())  # the task's success test reads it from here
     sim.forward()
     for obj in spec.objects:
         if obj.name not in poses:
@@ -119,20 +121,21 @@ def _set_slide(sim: Any, joint: str, T_base_part: np.ndarray) -> None:
 
 
 class FixedBodies:
-    """The model-level poses of a task's ``fixed`` bodies as built, to restore before every reset
-    (a reset restores the state, not the model, so a placed fixed body would otherwise stay moved)."""
+    """The model-level poses of a task's ``fixed`` bodies as built (and the environment attributes that
+    follow them, ``SceneObject.success_pos_attr``), to restore before every reset (a reset restores the
+    state, not the model, so a placed fixed body would otherwise stay moved)."""
 
     def __init__(self, env: Any, spec: TaskSpec) -> None:
         model = env.sim.model
         self._bodies = [model.body_name2id(o.body) for o in spec.objects if o.kind == "fixed"]
         self._pos = {b: model.body_pos[b].copy() for b in self._bodies}
         self._quat = {b: model.body_quat[b].copy() for b in self._bodies}
-        self._bin2_pos = getattr(env, "bin2_pos", None)
-        self._bin2_pos = None if self._bin2_pos is None else np.array(self._bin2_pos)
+        attrs = [o.success_pos_attr for o in spec.objects if o.kind == "fixed" and o.success_pos_attr]
+        self._attrs = {attr: np.array(getattr(env, attr)) for attr in attrs}
 
     def restore(self, env: Any) -> None:
         for b in self._bodies:
             env.sim.model.body_pos[b] = self._pos[b]
             env.sim.model.body_quat[b] = self._quat[b]
-        if self._bin2_pos is not None:
-            env.bin2_pos = self._bin2_pos.copy()
+        for attr, pos in self._attrs.items():
+            setattr(env, attr, pos.copy())

@@ -26,7 +26,7 @@ import torch
 from diffusers import DDIMScheduler
 from torch import nn
 
-from schemas.policy import DP3Config, IDP3Config
+from schemas.policy import DiffusionPolicyConfig
 from umigen.policy.common.normalizer import Normalizer
 from umigen.policy.common.unet import ConditionalUnet1D
 from umigen.policy.constants import ACTION, OBS, OBS_POINTS, OBS_STATE
@@ -60,7 +60,7 @@ class Diffusion3DPolicy(nn.Module):
 
     traced_inference: bool = True
 
-    def __init__(self, config: DP3Config | IDP3Config, point_encoder: nn.Module) -> None:
+    def __init__(self, config: DiffusionPolicyConfig, point_encoder: nn.Module) -> None:
         super().__init__()
         self.config = config
         self._traced: dict[tuple, Callable[..., torch.Tensor]] = {}  # see _denoiser; not weights

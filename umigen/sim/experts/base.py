@@ -19,7 +19,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from umigen.sim.actions import CLOSE, OPEN, pose_vector
-from umigen.sim.env import PrivilegedState
+from umigen.sim.sim_env import PrivilegedState
 
 Target = Callable[[PrivilegedState], np.ndarray]
 """Computes a target ``T_base_ee`` (4, 4) from the state when a phase starts."""

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from umigen.sim.env import PrivilegedState
 from umigen.sim.experts.base import CLOSE, OPEN, Expert, Phase, down_pose, grip, shifted, yaw_of
+from umigen.sim.sim_env import PrivilegedState
 
 DROP_OFFSET = (0.06, 0.07)
 """Where the can is set down, from the target bin's centre (m); its compartment spans (0, 0.195) along x
@@ -31,7 +31,8 @@ def _over_compartment(state: PrivilegedState, z: float) -> np.ndarray:
     return T
 
 
-def can_expert() -> Expert:
+def can_expert(robot: str) -> Expert:
+    """The same expert on every arm (``robot`` is the expert factory's common argument)."""
     return Expert(
         [
             Phase("above", lambda s: _at_can(s, 0.10), OPEN),

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from umigen.sim.cabinet import DEPTH, HANDLE_REACH, HEIGHT
-from umigen.sim.env import PrivilegedState
 from umigen.sim.experts.base import CLOSE, Expert, Phase, down_pose, grip, nearest_yaw, yaw_of
+from umigen.sim.sim_env import PrivilegedState
 
 FINGER_HALF_THICKNESS = 0.012
 """From the ee (between the fingertips) to the closed fingers' face, across the closing axis (m)."""
@@ -29,7 +29,8 @@ def _in_front_of_handle(state: PrivilegedState, standoff: float, height: float, 
     return down_pose(point, yaw)
 
 
-def drawer_expert() -> Expert:
+def drawer_expert(robot: str) -> Expert:
+    """The same expert on every arm (``robot`` is the expert factory's common argument)."""
     return Expert(
         [
             grip("close fingers", CLOSE, steps=4),

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from umigen.sim.env import PrivilegedState
 from umigen.sim.experts.base import (
     CLOSE,
     OPEN,
@@ -16,6 +15,7 @@ from umigen.sim.experts.base import (
     shifted,
     yaw_of,
 )
+from umigen.sim.sim_env import PrivilegedState
 
 
 def _at_cube(state: PrivilegedState, height: float) -> np.ndarray:
@@ -24,7 +24,8 @@ def _at_cube(state: PrivilegedState, height: float) -> np.ndarray:
     return down_pose(cube[:3, 3] + [0.0, 0.0, height], yaw)
 
 
-def lift_expert() -> Expert:
+def lift_expert(robot: str) -> Expert:
+    """The same expert on every arm (``robot`` is the expert factory's common argument)."""
     return Expert(
         [
             Phase("above", lambda s: _at_cube(s, 0.08), OPEN),

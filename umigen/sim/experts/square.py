@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from umigen.geometry.transforms import invert, rot_z
-from umigen.sim.env import PrivilegedState
 from umigen.sim.experts.base import (
     CLOSE,
     OPEN,
@@ -24,6 +23,7 @@ from umigen.sim.experts.base import (
     shifted,
     yaw_of,
 )
+from umigen.sim.sim_env import PrivilegedState
 
 GRASP = np.array([0.062, 0.0, 0.0])
 """Where the fingers close on the handle, in the nut's frame: the handle runs along nut x from 0.029 to

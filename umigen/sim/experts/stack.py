@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from umigen.geometry.transforms import invert, rot_z
-from umigen.sim.env import PrivilegedState
 from umigen.sim.experts.base import (
     CLOSE,
     OPEN,
@@ -17,6 +16,7 @@ from umigen.sim.experts.base import (
     shifted,
     yaw_of,
 )
+from umigen.sim.sim_env import PrivilegedState
 
 HALF_A, HALF_B = 0.02, 0.025
 """Half sizes of cube A and cube B (m), as robosuite's Stack builds them."""
@@ -49,7 +49,8 @@ def _over_cube_b(state: PrivilegedState, clearance: float) -> np.ndarray:
     return goal_a @ invert(T_ee_a)
 
 
-def stack_expert() -> Expert:
+def stack_expert(robot: str) -> Expert:
+    """The same expert on every arm (``robot`` is the expert factory's common argument)."""
     grasp: dict[str, float] = {}  # the grasp yaw, fixed when the approach starts
 
     def at_cube_a(state: PrivilegedState, height: float) -> np.ndarray:

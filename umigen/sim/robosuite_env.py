@@ -6,8 +6,8 @@ WORLD frame (``input_type: absolute``, ``input_ref_frame: world``): the arm part
 ``[x, y, z, rotvec]`` of the target ``T_base_ee`` (``ee`` = the gripper's ``grip_site``, between the
 fingertips), followed by the gripper command (-1 open, +1 close). The world frame is used rather than
 each arm's base because IIWA's base frame turns with its first joint. In PickPlaceCan and
-NutAssemblySquare the arms stand nearer the task than robosuite puts them (``NEARER_BASE``); objects and
-their placement ranges are robosuite's.
+NutAssemblySquare the arms stand nearer the task than robosuite puts them (their record's
+``base_xpos``); objects and their placement ranges are robosuite's.
 
 Rendering: multisampling, shadows and reflections are switched off before the render context is made
 (about 3× faster on a CPU renderer, depth unchanged). Only ONE rendering environment may live in a process
@@ -24,13 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from umigen.sim.spec import CONTROL_FREQ_HZ, GRIPPER, check_robot, task_spec
+from umigen.sim.spec import CONTROL_FREQ_HZ, GRIPPER, TaskSpec, check_robot, resolve, task_spec
 
-NEARER_BASE: dict[str, tuple[float, float, float]] = {
-    "PickPlaceCan": (-0.4, -0.1, 0.0),  # robosuite: (-0.5, -0.1, 0)
-    "NutAssemblySquare": (-0.51, 0.0, 0.0),  # robosuite: (-0.56, 0, 0)
-}
-"""Where every arm's base stands (world frame) in the tasks where it differs from robosuite's spot."""
 _live_render_envs = 0
 
 
@@ -66,36 +61,27 @@ class _LeanRender:
 
 
 class _NearerBase:
-    """Mixin for tasks in ``NEARER_BASE``: every arm's base stands nearer the task than robosuite puts it.
-    With the Panda gripper (shorter than most arms' default grippers) the Kinova3 cannot reach
+    """Mixin for tasks with a ``base_xpos``: every arm's base stands there, nearer the task than robosuite
+    puts it. With the Panda gripper (shorter than most arms' default grippers) the Kinova3 cannot reach
     PickPlaceCan's target compartment, nor the Panda and IIWA NutAssemblySquare's peg, from robosuite's
     spot (their elbows straighten 1-4 cm short). Square moves only 5 cm: nearer still, the IIWA's elbow
     hits its joint limit over the nut."""
 
+    base_xpos: tuple[float, float, float]
+
     def _load_model(self) -> None:
         super()._load_model()  # type: ignore[misc]
         robot_model = self.robots[0].robot_model  # type: ignore[attr-defined]
-        robot_model.set_base_xpos(np.array(NEARER_BASE[type(self).__name__.removeprefix("Umigen")]))
+        robot_model.set_base_xpos(np.array(self.base_xpos))
 
 
 @functools.cache
-def _env_class(task: str) -> type:
-    """The robosuite class of ``task`` with the lean-render mixin in front."""
-    if task == "CloseDrawer":
-        from umigen.sim.drawer import CloseDrawer
-
-        base: type = CloseDrawer
-    else:
-        import robosuite.environments.manipulation as manipulation
-
-        base = {
-            "Lift": manipulation.lift.Lift,
-            "Stack": manipulation.stack.Stack,
-            "PickPlaceCan": manipulation.pick_place.PickPlaceCan,
-            "NutAssemblySquare": manipulation.nut_assembly.NutAssemblySquare,
-        }[task]
-    mixins = (_LeanRender, _NearerBase) if task in NEARER_BASE else (_LeanRender,)
-    return type(f"Umigen{task}", (*mixins, base), {})
+def _env_class(spec: TaskSpec) -> type:
+    """The robosuite class of ``spec``'s task with the lean-render mixin (and the base's spot) in front."""
+    base = resolve(spec.env_class)
+    if spec.base_xpos is None:
+        return type(f"Umigen{spec.name}", (_LeanRender, base), {})
+    return type(f"Umigen{spec.name}", (_LeanRender, _NearerBase, base), {"base_xpos": spec.base_xpos})
 
 
 def make_env(task: str, robot: str, *, seed: int = 0, render: bool = True, buffer_px: int = 84) -> Any:
@@ -112,11 +98,11 @@ def make_env(task: str, robot: str, *, seed: int = 0, render: bool = True, buffe
     """
     global _live_render_envs
     os.environ.setdefault("MUJOCO_GL", "egl")
-    task_spec(task)
+    spec = task_spec(task)
     check_robot(robot)
     if render and _live_render_envs:
         raise RuntimeError("a rendering environment already lives in this process; close it first")
-    env = _env_class(task)(
+    env = _env_class(spec)(
         buffer_px=buffer_px,
         robots=robot,
         gripper_types=GRIPPER,

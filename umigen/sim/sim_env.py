@@ -5,8 +5,9 @@ Frames: every pose and point is in the ``base`` frame = robosuite's world frame 
 frame), the front cloud (base frame), ``agent_pos`` (ee xyz + rot6d + gripper opening), ``T_base_ee`` as
 xyz + qxyzw and the gripper opening (m).
 
-One ``SimEnv`` with cameras per process (see ``umigen.sim.envs``). The model is always built with seed 0,
-so every process sees the same scene geometry (robosuite draws e.g. Lift's cube size when it builds);
+One ``SimEnv`` with cameras per process (see ``umigen.sim.robosuite_env``). The model is always built
+with seed 0, so every process sees the same scene geometry (robosuite draws e.g. Lift's cube size when
+it builds);
 ``seed`` seeds the resets. A reset draws from three separate streams, each seeded from the reset's seed:
 the scene (object placement, the drawer's opening), the arm's joint noise, and the pixels of the camera's
 view (``SimObservation.wrist_view_cam``). So a seed gives the same scene on every arm, although arms draw
@@ -101,7 +102,7 @@ class SimEnv:
         seed: int = 0,
         views: Sequence[str] = VIEWS,
     ) -> None:
-        from umigen.sim.envs import make_env
+        from umigen.sim.robosuite_env import make_env
 
         unknown = set(views) - set(VIEWS)
         if unknown:
@@ -146,7 +147,7 @@ class SimEnv:
         return self.observe(), self.success()
 
     def close(self) -> None:
-        from umigen.sim.envs import close_env
+        from umigen.sim.robosuite_env import close_env
 
         if self._env is not None:
             close_env(self._env)
