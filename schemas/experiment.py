@@ -38,7 +38,7 @@ class Cell(CellSettings):
     """One finished cell: ``successes`` of ``trials``, and how it was made."""
 
     successes: int = Field(ge=0)
-    policy: str = Field(description="dp3 | idp3")
+    policy: str = Field(description="the name the policy is registered by (schemas.policy.POLICIES)")
     camera: str = Field(description="the camera whose cloud the policy reads: wrist | front")
     frame: str = Field(description="the frame of that cloud: base | cam")
     train_minutes: float = Field(ge=0, description="wall time of the training, summed over resumed runs")
