@@ -146,7 +146,7 @@ def _train(config: TrainConfig, storage_options: dict[str, str] | None) -> Path:
     if config.num_threads:
         torch.set_num_threads(config.num_threads)
     if not malloc_tuned():
-        log.info("glibc malloc not tuned: see umigen.policy.runtime for up to 1.9x faster CPU steps")
+        log.info("glibc malloc not tuned: see umigen.policy.runtime for faster CPU steps")
     data = TrainingData(config, make_processor(config.policy), storage_options)
     config = _with_source_points(config, data.source_points)
     config.out_dir.mkdir(parents=True, exist_ok=True)

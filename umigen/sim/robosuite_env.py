@@ -10,8 +10,9 @@ NutAssemblySquare the arms stand nearer the task than robosuite puts them (their
 ``base_xpos``); objects and their placement ranges are robosuite's.
 
 Rendering: multisampling, shadows and reflections are switched off before the render context is made
-(about 3× faster on a CPU renderer, depth unchanged). Only ONE rendering environment may live in a process
-at a time: a render context freed while another lives can corrupt the other's depth images.
+(several times faster on a CPU renderer, depth unchanged: docs/performance.md). Only ONE rendering
+environment may live in a process at a time: a render context freed while another lives can corrupt the
+other's depth images.
 
 This module imports robosuite lazily (inside functions).
 """
