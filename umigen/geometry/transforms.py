@@ -22,7 +22,7 @@ def invert(T_a_b: FloatArray) -> F64Array:
     R_t = np.swapaxes(T_a_b[..., :3, :3], -1, -2)
     out = np.zeros_like(T_a_b)
     out[..., :3, :3] = R_t
-    # numpy 1.26's einsum stub leaves a parameter untyped (here and in ``apply``)
+    # numpy 1.26's einsum stub leaves a parameter untyped (here and in ``rotate``)
     out[..., :3, 3] = -np.einsum("...ij,...j->...i", R_t, T_a_b[..., :3, 3])  # pyright: ignore[reportUnknownMemberType]
     out[..., 3, 3] = 1.0
     return out
@@ -31,9 +31,14 @@ def invert(T_a_b: FloatArray) -> F64Array:
 def apply(T_a_b: FloatArray, p_b: FloatArray) -> F64Array:
     """``p_a = T_a_b @ p_b`` for points ``p_b`` of shape ``(..., N, 3)`` and ``T_a_b`` of ``(..., 4, 4)``."""
     T_a_b = np.asarray(T_a_b)
-    R = T_a_b[..., None, :3, :3]
-    t = T_a_b[..., None, :3, 3]
-    return np.einsum("...ij,...j->...i", R, p_b) + t  # pyright: ignore[reportUnknownMemberType]
+    return rotate(T_a_b, p_b) + T_a_b[..., None, :3, 3]
+
+
+def rotate(T_a_b: FloatArray, v_b: FloatArray) -> F64Array:
+    """``v_a = R_a_b v_b``: directions (displacements) ``v_b`` of shape ``(..., N, 3)`` seen in frame
+    ``a``, for ``T_a_b`` of ``(..., 4, 4)`` (its translation does not move a direction)."""
+    R = np.asarray(T_a_b)[..., None, :3, :3]
+    return np.einsum("...ij,...j->...i", R, v_b)  # pyright: ignore[reportUnknownMemberType]
 
 
 def translation(xyz: FloatArray) -> F64Array:
