@@ -9,6 +9,7 @@ import json
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -43,6 +44,11 @@ def planted(tmp_path: Path) -> Path:
 def test_the_repository_passes(name):
     result = run_check(name, ROOT)
     assert result.returncode == 0, f"{name} failed:\n{result.stdout}{result.stderr}"
+
+
+def test_every_file_pyright_leaves_out_exists():
+    ignored = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pyright"]["ignore"]
+    assert [f for f in ignored if not (ROOT / f).is_file()] == []
 
 
 def test_ruff_check_reports_an_unused_import(planted):

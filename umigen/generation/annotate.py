@@ -9,7 +9,7 @@ from pydantic import ValidationError
 
 from schemas.annotation import Annotation, Box, ObjectLabel, Stage
 from schemas.errors import InputError
-from schemas.generation import GenerationSpec, StageSpec
+from schemas.generation import GenerationSpec, Rest, StageSpec
 from umigen.generation.segments import carries
 from umigen.generation.sources import SourceEpisode
 from umigen.segmentation.auto import closed_frames, closing_events
@@ -79,7 +79,7 @@ def _object_label(
     return ObjectLabel(name=obj.name, role=obj.role, box=box, yaw_rad=yaw)
 
 
-def _check_boxes_hold_points(ann: Annotation, ep, rest: str, spec_path: Path | str) -> None:
+def _check_boxes_hold_points(ann: Annotation, ep, rest: Rest, spec_path: Path | str) -> None:
     """Each box must hold a point of the frames its object is labelled from at rest: the first
     (``rest: robot``, a fixed camera segments it there), or every frame before it moves with the
     end-effector (``rest: static``: a wrist camera may come upon the object only during the approach)."""

@@ -25,6 +25,7 @@ import dataclasses
 import numpy as np
 
 from schemas.annotation import Annotation
+from schemas.generation import Rest
 from umigen.generation.segments import STATIC, carries, moving_spans, released, resting
 from umigen.generation.sources import SourceEpisode
 from umigen.generation.vao import Surfels
@@ -78,7 +79,7 @@ def _runs(start: int, end: int, gaps: list[tuple[int, int]]) -> list[tuple[int, 
     return [(a, b) for a, b in out if a < b]
 
 
-def fused_scene(ann: Annotation, src: SourceEpisode, labels: np.ndarray, rest: str) -> FusedScene:
+def fused_scene(ann: Annotation, src: SourceEpisode, labels: np.ndarray, rest: Rest) -> FusedScene:
     """The parts of the module docstring for a source with segment ``labels`` (T, N)."""
     cloud = src.episode.point_cloud.astype(np.float64)
     T, N = cloud.shape[:2]

@@ -28,6 +28,7 @@ import dataclasses
 import numpy as np
 
 from schemas.annotation import Annotation, Box
+from schemas.generation import Rest
 from umigen.generation.sources import SourceEpisode
 from umigen.geometry import apply, invert
 from umigen.segmentation.boxes import in_box
@@ -61,7 +62,7 @@ class Carry:
         return self.end < length
 
 
-def carries(ann: Annotation, rest: str) -> dict[str, Carry]:
+def carries(ann: Annotation, rest: Rest) -> dict[str, Carry]:
     """Object name → when the end-effector carries it (absent: never carried, e.g. a target or a pushed
     object). ``rest: robot``: from its first skill's start to the end (DemoGen); ``rest: static``: from
     the grasp frame (else the skill's start) to the release frame (else the end)."""
@@ -95,7 +96,7 @@ def carried_mask(src: SourceEpisode, box_frame: int, frames: slice, box: Box) ->
     return in_box(apply(back, xyz), box)
 
 
-def segment_labels(ann: Annotation, src: SourceEpisode, rest: str) -> np.ndarray:
+def segment_labels(ann: Annotation, src: SourceEpisode, rest: Rest) -> np.ndarray:
     """(T, N) int8 labels of the source cloud's points (the module docstring's precedence: object boxes
     at rest, then released objects, then carried ones, then the gripper box)."""
     ep = src.episode
@@ -127,7 +128,7 @@ def segment_labels(ann: Annotation, src: SourceEpisode, rest: str) -> np.ndarray
     return labels
 
 
-def release_frames(ann: Annotation, rest: str) -> list[int | None]:
+def release_frames(ann: Annotation, rest: Rest) -> list[int | None]:
     """Per object of ``ann``, in order, the frame the end-effector sets it down (None: never)."""
     held = carries(ann, rest)
     return [

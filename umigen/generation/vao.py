@@ -46,7 +46,7 @@ import numpy as np
 from schemas.camera import Intrinsics
 from schemas.episode import Episode
 from schemas.errors import InputError
-from schemas.generation import GenerationSpec, VaoSpec
+from schemas.generation import GenerationSpec, Occlusion, VaoSpec
 from umigen.generation.segments import move_points
 from umigen.generation.sources import SourceEpisode
 from umigen.geometry import (
@@ -165,7 +165,7 @@ def visible_points(
     points_cam: np.ndarray,
     intrinsics: Intrinsics,
     depth_range_m: tuple[float, float],
-    occlusion: str = "none",
+    occlusion: Occlusion = "none",
     surfels: Surfels | None = None,
     min_cell_px: float = 1.0,
     margin_m: float = 0.01,
@@ -181,7 +181,7 @@ def visible_subsets(
     points_cam: np.ndarray,
     intrinsics: Intrinsics,
     depth_range_m: tuple[float, float],
-    occlusion: str = "none",
+    occlusion: Occlusion = "none",
     surfels: Surfels | None = None,
     min_cell_px: float = 1.0,
     margin_m: float = 0.01,
