@@ -262,7 +262,7 @@ class DP3Config(DiffusionPolicyConfig):
     sampled. The defaults (here and in the shared fields) are DP3's published ones.
 
     Presets (both keep DP3's point encoder, kernel 5, horizon 16, 2 observation steps, 8 executed
-    actions and 100 DDIM training steps; their timings: docs/policies.md):
+    actions and 100 DDIM training steps; their timings: docs/performance.md):
 
     | preset    | down_dims         | DDIM steps | points | params (A = S = 10) |
     |-----------|-------------------|------------|--------|---------------------|
@@ -302,7 +302,7 @@ class IDP3Config(DiffusionPolicyConfig):
     beyond the table edge, the outliers the clip is for, lies past 1 m.
 
     Presets (both on the wrist camera's own view in the camera frame; a cloud in the base frame has no
-    depth clip; their timings: docs/policies.md):
+    depth clip; their timings: docs/performance.md):
 
     | preset    | down_dims        | encoder width | DDIM steps | points | params |
     |-----------|------------------|---------------|------------|--------|--------|
