@@ -16,7 +16,6 @@ OpenCV), as in DESIGN.md §3; actions and ``agent_pos`` are always in the base f
 from __future__ import annotations
 
 import functools
-import operator
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -167,7 +166,9 @@ class DiffusionPolicyConfig(_Strict):
     normalize_points: bool = True
     scheduler: NoiseSchedulerConfig = NoiseSchedulerConfig()
     num_inference_steps: int = Field(default=10, ge=1)
-    type: str  # last: a subclass's own fields follow its name in config.json
+    # the registered name, last so that a subclass's own fields follow it in config.json; a subclass
+    # narrows it to its Literal (sound on a frozen model: its line tells pyright so)
+    type: str
 
     @model_validator(mode="after")
     def _unet(self) -> DiffusionPolicyConfig:
@@ -200,10 +201,11 @@ class DiffusionPolicyConfig(_Strict):
         """A config of this policy for ``preset`` on ``camera``'s cloud in ``frame`` (default: the
         policy's own); ``overrides`` replace any other field."""
         sizes = cls.presets[preset]
-        frame = frame or cls.model_fields["points"].default.frame
+        own: PointCloudConfig = cls.model_fields["points"].default
+        view = PointCloudConfig(camera=camera, frame=frame or own.frame)
         meta = ShapeMeta.make(num_points or sizes.num_points, state_dim, action_dim, color)
-        fields = {"points": PointCloudConfig(camera=camera, frame=frame), **sizes.fields}
-        return cls(shape_meta=meta, **{**fields, **cls.frame_fields.get(frame, {}), **overrides})
+        fields: dict[str, Any] = {"points": view, **sizes.fields, **cls.frame_fields.get(view.frame, {})}
+        return cls(shape_meta=meta, **{**fields, **overrides})
 
 
 Config = TypeVar("Config", bound=DiffusionPolicyConfig)
@@ -277,7 +279,7 @@ class DP3Config(DiffusionPolicyConfig):
         "cpu": PolicyPreset(num_points=512, fields={"down_dims": (64, 128, 256), "num_inference_steps": 5}),
     }
 
-    type: Literal["dp3"] = "dp3"
+    type: Literal["dp3"] = "dp3"  # pyright: ignore[reportIncompatibleVariableOverride]
     encoder_dims: tuple[int, ...] = Field(default=(64, 128, 256), min_length=1)
     crop: tuple[Vec3, Vec3] | None = Field(
         default=None, description="workspace box [[x0, y0, z0], [x1, y1, z1]] in the cloud's frame"
@@ -322,7 +324,7 @@ class IDP3Config(DiffusionPolicyConfig):
     }
     frame_fields: ClassVar[dict[Frame, dict[str, Any]]] = {"base": {"depth_range_m": None}}
 
-    type: Literal["idp3"] = "idp3"
+    type: Literal["idp3"] = "idp3"  # pyright: ignore[reportIncompatibleVariableOverride]
     points: PointCloudConfig = PointCloudConfig(frame="cam")
     n_action_steps: int = Field(default=15, ge=1)
     down_dims: tuple[int, ...] = Field(default=(256, 512, 1024), min_length=1)
@@ -347,10 +349,16 @@ class IDP3Config(DiffusionPolicyConfig):
         return self
 
 
+def _either(a: Any, b: Any) -> Any:
+    return a | b
+
+
 @functools.cache
 def _tagged_union(configs: tuple[type[DiffusionPolicyConfig], ...]) -> TypeAdapter[DiffusionPolicyConfig]:
     """pydantic's discriminated union (on ``type``) of ``configs``."""
-    return TypeAdapter(Annotated[functools.reduce(operator.or_, configs), Field(discriminator="type")])
+    union: Any = functools.reduce(_either, configs)
+    annotated: Any = Annotated  # a value here: the union's members are known only when validating
+    return TypeAdapter[DiffusionPolicyConfig](annotated[union, Field(discriminator="type")])
 
 
 def _registered_config(value: Any) -> DiffusionPolicyConfig:

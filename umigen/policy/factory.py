@@ -10,6 +10,7 @@ model ``<X>Policy`` of config class ``<X>Config`` (LeRobot's naming) and ``make_
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
@@ -30,7 +31,8 @@ def make_config(name: str, preset: Preset = "cpu", **kwargs: Any) -> DiffusionPo
     return registered_policy(name).config.from_preset(preset, **kwargs)
 
 
-def policy_class(name: str) -> type[Diffusion3DPolicy]:
+def policy_class(name: str) -> Callable[[DiffusionPolicyConfig], Diffusion3DPolicy]:
+    """The model class ``<X>Policy`` of policy ``name`` (config class ``<X>Config``), built from a config."""
     model = registered_policy(name).config.__name__.removesuffix("Config") + "Policy"
     return getattr(_implementation(name), model)
 
