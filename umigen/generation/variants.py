@@ -16,6 +16,7 @@ import dataclasses
 import numpy as np
 
 from schemas.annotation import Annotation, ObjectLabel
+from schemas.arrays import F64Array
 from schemas.generation import AbsolutePlacement, GenerationSpec, Placement
 from umigen.geometry import compose, rot_z, translation
 
@@ -53,9 +54,9 @@ def perturbed_objects(spec: GenerationSpec, ann: Annotation) -> set[str]:
     return {o.name for o in ann.objects if o.role == "manipulated"}
 
 
-def box_centre(obj: ObjectLabel) -> np.ndarray:
+def box_centre(obj: ObjectLabel) -> F64Array:
     """(3,) the centre of the object's first-frame box."""
-    return (np.asarray(obj.box.min) + np.asarray(obj.box.max)) / 2
+    return (np.asarray(obj.box.min, dtype=np.float64) + np.asarray(obj.box.max, dtype=np.float64)) / 2
 
 
 def placement_offset(placement: Placement, obj: ObjectLabel) -> Offset:
@@ -80,7 +81,7 @@ def object_offsets(spec: GenerationSpec, variant: Variant, ann: Annotation) -> d
     """Object name → its offset in ``variant`` for the source annotated ``ann`` (module docstring)."""
     placement = spec.placements[variant.placement_id]
     grid = perturbed_objects(spec, ann)
-    out = {}
+    out: dict[str, Offset] = {}
     for obj in ann.objects:
         if obj.name not in placement:
             out[obj.name] = (0.0, 0.0, 0.0, 0.0)
@@ -92,13 +93,14 @@ def object_offsets(spec: GenerationSpec, variant: Variant, ann: Annotation) -> d
     return out
 
 
-def object_motion(offset: Offset, centre: np.ndarray) -> np.ndarray:
+def object_motion(offset: Offset, centre: F64Array) -> F64Array:
     """``X_o`` (4, 4): yaw about the vertical axis through ``centre`` (3,), then translation."""
-    c = np.array([centre[0], centre[1], 0.0])
-    return compose(compose(translation(c + np.asarray(offset[:3])), rot_z(offset[3])), translation(-c))
+    c = np.array([centre[0], centre[1], 0.0], dtype=np.float64)
+    shift = c + np.asarray(offset[:3], dtype=np.float64)
+    return compose(compose(translation(shift), rot_z(offset[3])), translation(-c))
 
 
-def object_motions(ann: Annotation, offsets: list[dict[str, Offset]]) -> dict[str, np.ndarray]:
+def object_motions(ann: Annotation, offsets: list[dict[str, Offset]]) -> dict[str, F64Array]:
     """Object name → ``X_o`` (B, 4, 4) for the ``B`` variants whose ``object_offsets`` are ``offsets`` in
     the source annotated ``ann``; in ``ann.objects`` order."""
     return {
