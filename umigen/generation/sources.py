@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from schemas.arrays import F64Array, FloatArray
 from schemas.episode import Episode
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec
@@ -27,13 +28,13 @@ class SourceEpisode:
     """
 
     episode: Episode
-    T_base_ee: np.ndarray
-    T_pre: np.ndarray | None
+    T_base_ee: F64Array
+    T_pre: F64Array | None
     oriented: bool
-    T_base_cam: np.ndarray | None = None
+    T_base_cam: F64Array | None = None
     wrist: bool = False
 
-    def points_cam(self) -> np.ndarray:
+    def points_cam(self) -> FloatArray:
         """(T, N, 3) the source's points in its camera frame (``point_cloud_cam``, else the base-frame
         cloud seen from ``T_base_cam``)."""
         ep = self.episode
@@ -45,13 +46,13 @@ class SourceEpisode:
 
 
 def camera_poses(
-    ep: Episode, spec: GenerationSpec, T_base_ee: np.ndarray, oriented: bool
-) -> tuple[np.ndarray | None, bool]:
+    ep: Episode, spec: GenerationSpec, T_base_ee: F64Array, oriented: bool
+) -> tuple[F64Array | None, bool]:
     """``(T_base_cam (T, 4, 4) or None, wrist)``: a fixed camera's ``vao.camera.T_base_cam``; a wrist
     camera's ``T_base_ee @ T_ee_cam`` (the spec's ``T_ee_cam``, else the episode's) when the source's
     orientations are real, else the episode's recorded ``cam_pose``."""
     camera = spec.vao.camera
-    if camera is not None and camera.mount == "fixed":
+    if camera is not None and camera.T_base_cam is not None and camera.mount == "fixed":
         return np.broadcast_to(camera.T_base_cam.as_array(), T_base_ee.shape).copy(), False
     T_ee_cam = camera.T_ee_cam if camera is not None and camera.T_ee_cam is not None else ep.meta.T_ee_cam
     if T_ee_cam is not None and oriented:
@@ -81,9 +82,10 @@ def source_episode(ep: Episode, spec: GenerationSpec, spec_path: Path | str = "<
     else:
         T_ee = np.broadcast_to(np.eye(4), (T, 4, 4)).copy()
         T_ee[:, :3, 3] = ep.agent_pos[:, lo:hi]
-        oriented = spec.state.rotation6d is not None
-        if oriented:
-            r0, r1 = spec.state.rotation6d
+        rotation6d = spec.state.rotation6d
+        oriented = rotation6d is not None
+        if rotation6d is not None:
+            r0, r1 = rotation6d
             T_ee[:, :3, :3] = rot6d_to_matrix(ep.agent_pos[:, r0:r1])
     T_pre = None
     if spec.action.kind == "delta":
