@@ -242,21 +242,37 @@ def evaluate(
     robots: Annotated[
         list[str], typer.Option("--robots", "--robot", help="robot arm(s): comma-separated or repeated")
     ],
-    trials: int = 30,
+    trials: Annotated[int, typer.Option(help="seeded trials per task × robot (× placement)")] = 30,
     seed: int = 0,
     workers: Workers = None,
     camera_size: int = 84,
+    placements: Annotated[
+        str | None,
+        typer.Option(
+            help="trials at these xy (base frame, m) of the task's placed object: a grid file (YAML/JSON "
+            "'points: [[x, y], ...]') or 'x,y;x,y'; each inside the task's workspace (docs/experiments.md)"
+        ),
+    ] = None,
+    placement_radius: Annotated[
+        float, typer.Option(help="each trial places the object uniformly within ± this of its point (m)")
+    ] = 0.015,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="folder to write eval_report.json and .md into")
+    ] = None,
+    video: Annotated[
+        Path | None, typer.Option(help="folder to write one rollout video (MP4) per trial into")
+    ] = None,
     results: Results = None,
     verbose: Verbose = False,
 ) -> None:
-    """Evaluate a checkpoint in simulation: success counts per task × robot."""
+    """Evaluate a checkpoint in simulation: success counts per task × robot (× placement)."""
     session = Session(verbose)
     with user_errors():
         if not checkpoint.is_dir():
             raise FileNotFoundError(2, "checkpoint folder not found", str(checkpoint))
         from flows.models import EvalParams, TrainEvalParams
         from flows.train_eval import train_eval
-        from tasks.checks import check_sim_choices
+        from tasks.checks import check_placements, check_sim_choices
 
         check_sim_choices(_names(task), _names(robots))
         ev = EvalParams(
@@ -266,10 +282,16 @@ def evaluate(
             seed=seed,
             camera_size=camera_size,
             workers=workers,
+            placements=check_placements(_names(task), placements, placement_radius),
+            out=out,
+            video=video,
         )
         session.ready()
-        r = train_eval(TrainEvalParams(checkpoint=checkpoint, evaluate=ev, results=results))
+        with Progress().shown():
+            r = train_eval(TrainEvalParams(checkpoint=checkpoint, evaluate=ev, results=results))
     typer.echo(r.report_markdown)
+    if out is not None:
+        typer.echo(f"report: {out / 'eval_report.json'}, {out / 'eval_report.md'}")
 
 
 @sim_app.command("collect")

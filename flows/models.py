@@ -8,6 +8,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from schemas.bounds import MAX_IMAGE_PX, MAX_POINTS, MAX_VOXEL_M
+from schemas.placement import Placement
 from schemas.policy import TrainConfig
 from tasks import tables
 
@@ -105,6 +106,9 @@ class EvalParams(BaseModel):
     seed: int = 0
     camera_size: int = Field(default=84, ge=8)
     workers: int | None = Field(default=None, ge=1)
+    placements: list[Placement] = Field(default_factory=list, description="trials per placement (eval)")
+    out: Path | None = Field(default=None, description="folder of eval_report.json and eval_report.md")
+    video: Path | None = Field(default=None, description="folder of one rollout video per trial")
 
 
 class TrainSettings(BaseModel):

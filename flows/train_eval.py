@@ -8,7 +8,7 @@ from flows import artifacts
 from flows.models import TrainEvalParams, TrainEvalResult
 from flows.runtime import claim_run
 from tasks.caching import bind
-from tasks.policy import dataset_fingerprint, evaluate_policy, train_policy
+from tasks.policy import dataset_fingerprint, evaluate_policy, train_policy, write_report
 
 
 @flow(name="train-eval", persist_result=False)
@@ -30,8 +30,18 @@ def train_eval(params: TrainEvalParams) -> TrainEvalResult:
         raise ValueError("evaluate: no checkpoint: give one or train first")
     ev = params.evaluate
     report = bind(evaluate_policy, params.results)(
-        checkpoint, ev.tasks, ev.robots, ev.trials, ev.seed, ev.camera_size, ev.workers
+        checkpoint,
+        ev.tasks,
+        ev.robots,
+        ev.trials,
+        ev.seed,
+        ev.camera_size,
+        ev.workers,
+        placements=ev.placements,
+        video_dir=None if ev.video is None else str(ev.video.resolve()),
     )
+    if ev.out is not None:
+        write_report(report, ev.out)
     table = report.to_markdown()
     artifacts.summary(
         "eval-summary",

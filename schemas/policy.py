@@ -18,6 +18,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from schemas.placement import Placement
+
 Camera = Literal["wrist", "front"]
 Frame = Literal["base", "cam"]
 Preset = Literal["published", "cpu"]  # every policy's presets: the paper's sizes, and CPU-trainable
@@ -269,13 +271,15 @@ class TrainConfig(_Strict):
 
 
 class EvalCell(_Strict):
-    """Rollouts of one task on one arm: ``successes`` of ``trials``; ``steps`` per trial."""
+    """Rollouts of one task on one arm (at one ``placement``, if placed): ``successes`` of ``trials``;
+    ``steps`` per trial."""
 
     task: str
     robot: str
     successes: int = Field(ge=0)
     trials: int = Field(ge=1)
     steps: list[int]
+    placement: Placement | None = None
 
     @property
     def rate(self) -> float:
@@ -283,7 +287,8 @@ class EvalCell(_Strict):
 
 
 class EvalReport(_Strict):
-    """Success counts of one checkpoint per task × arm (the paper's Tables 1–2)."""
+    """Success counts of one checkpoint per task × arm (the paper's Tables 1–2), and per placement
+    when evaluated at ``placements``."""
 
     checkpoint: str
     policy: str
@@ -293,21 +298,28 @@ class EvalReport(_Strict):
     robots: list[str]
     cells: list[EvalCell]
     wall_s: float
+    placements: list[Placement] = []
 
-    def cell(self, task: str, robot: str) -> EvalCell:
+    def cell(self, task: str, robot: str, placement: Placement | None = None) -> EvalCell:
         for c in self.cells:
-            if c.task == task and c.robot == robot:
+            if c.task == task and c.robot == robot and c.placement == placement:
                 return c
-        raise KeyError(f"no result for task {task!r} on robot {robot!r}")
+        at = "" if placement is None else f" at {placement.label}"
+        raise KeyError(f"no result for task {task!r} on robot {robot!r}{at}")
 
     def to_markdown(self) -> str:
-        """Tasks as rows, arms as columns, ``successes/trials`` in each cell (Table 2's layout)."""
-        head = "| Task | " + " | ".join(self.robots) + " |"
-        rule = "|---|" + "---|" * len(self.robots)
+        """Tasks (× placements) as rows, arms as columns, ``successes/trials`` in each cell (Table 2's
+        layout)."""
+        at: list[Placement | None] = list(self.placements) or [None]
+        placed = bool(self.placements)
+        head = "| Task | " + ("placement (x, y) m | " if placed else "") + " | ".join(self.robots) + " |"
+        rule = "|---|" + ("---|" if placed else "") + "---|" * len(self.robots)
         rows = [
             f"| {t} | "
-            + " | ".join(f"{self.cell(t, r).successes}/{self.cell(t, r).trials}" for r in self.robots)
+            + (f"{p.label} | " if p is not None else "")
+            + " | ".join(f"{self.cell(t, r, p).successes}/{self.cell(t, r, p).trials}" for r in self.robots)
             + " |"
             for t in self.tasks
+            for p in at
         ]
         return "\n".join([head, rule, *rows])

@@ -6,9 +6,12 @@ the full validation; these catch what is cheap to catch early.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from schemas.errors import InputError
+from schemas.placement import Placement, parse_points, read_grid
+from tasks.optional import require
 
 
 def check_session(session: Path, calibration: Path | None) -> str:
@@ -122,8 +125,6 @@ def check_tag_free(uri: str, tag: str | None) -> None:
 
 def check_sim_choices(tasks: list[str], robots: list[str], robot_flag: str = "--robots") -> None:
     """Every task and robot is one the simulation benchmark has."""
-    from tasks.optional import require
-
     for flag, names, known in (
         ("--task", tasks, require("umigen.sim.spec", "TASKS", "sim")),
         (robot_flag, robots, require("umigen.sim.spec", "ROBOTS", "sim")),
@@ -131,3 +132,28 @@ def check_sim_choices(tasks: list[str], robots: list[str], robot_flag: str = "--
         for name in names:
             if name not in known:
                 raise InputError("<command line>", flag, f"expected one of {', '.join(known)}, got {name!r}")
+
+
+def check_placements(tasks: list[str], placements: str | None, radius_m: float) -> list[Placement]:
+    """``--placements`` (a grid file, or ``x,y;x,y``) as placements of ``radius_m``, every point inside
+    the one task's workspace; InputError naming the file (or flag) and field at fault."""
+    if placements is None:
+        return []
+    if len(tasks) != 1:
+        raise InputError(
+            "<command line>", "--placements", f"placements are one task's; got {len(tasks)} tasks"
+        )
+    if not (radius_m >= 0 and math.isfinite(radius_m)):
+        raise InputError("<command line>", "--placement-radius", f"expected metres >= 0, got {radius_m}")
+    grid = Path(placements)
+    from_file = grid.suffix.lower() in (".yaml", ".yml", ".json") or grid.is_file()
+    if from_file and not grid.is_file():
+        raise InputError(grid, "<file>", "placement grid file not found")
+    points = read_grid(grid) if from_file else parse_points(placements)
+    check_inside = require("umigen.sim.placement", "check_inside", "sim")
+    try:
+        check_inside(tasks[0], points)
+    except ValueError as err:
+        where, field = (grid, "points") if from_file else ("<command line>", "--placements")
+        raise InputError(where, field, str(err)) from None
+    return [Placement(xy=xy, radius_m=(radius_m, radius_m)) for xy in points]

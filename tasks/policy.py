@@ -15,11 +15,13 @@ from prefect import task
 from pydantic import ValidationError
 
 from schemas import InputError
+from schemas.placement import Placement
 from schemas.policy import Camera, EvalReport, Frame, OptimizerConfig, Preset, TrainConfig
 from storage.location import storage_options
 from storage.read import DatasetRef, open_episodes, open_version
 from tasks.caching import cached, fingerprint
 from tasks.optional import require
+from tasks.progress import report
 from umigen.policy.factory import POLICIES
 
 PRESETS, CAMERAS, FRAMES = get_args(Preset), get_args(Camera), get_args(Frame)
@@ -95,10 +97,20 @@ def train_policy(config: TrainConfig, data: str) -> Path:
     return Path(train(config, storage_options(DatasetRef.parse(config.dataset).uri)))
 
 
+def write_report(report: EvalReport, out_dir: Path) -> Path:
+    """``eval_report.json`` and ``eval_report.md`` of ``report`` in ``out_dir`` (made if missing)."""
+    return Path(require("umigen.policy.report", "write_report", "policy")(report, out_dir))
+
+
+def _videos_there(inputs: dict[str, Any]) -> bool:
+    video_dir = inputs.get("video_dir")
+    return video_dir is None or any(Path(video_dir).glob("*.mp4"))
+
+
 @task(
     name="evaluate",
     task_run_name="evaluate-{checkpoint.name}",
-    **cached(exclude=("workers",)),
+    **cached(exclude=("workers",), holds=_videos_there),
 )
 def evaluate_policy(
     checkpoint: Path,
@@ -108,7 +120,22 @@ def evaluate_policy(
     seed: int = 0,
     camera_size: int = 84,
     workers: int | None = None,
+    placements: list[Placement] | None = None,
+    video_dir: str | None = None,
 ) -> EvalReport:
-    """Success counts of ``checkpoint`` per task × robot over ``trials`` seeded rollouts."""
+    """Success counts of ``checkpoint`` per task × robot (× placement) over ``trials`` seeded rollouts,
+    each finished trial reported as progress (``eval``); with ``video_dir``, a video of each (reused
+    from the cache only while videos are there)."""
     evaluate = require("umigen.policy", "evaluate", "policy")
-    return evaluate(checkpoint, tasks, robots, trials, seed, workers=workers, camera_size=camera_size)
+    return evaluate(
+        checkpoint,
+        tasks,
+        robots,
+        trials,
+        seed,
+        workers=workers,
+        camera_size=camera_size,
+        placements=placements or (),
+        on_trial=lambda done, total: report("eval", done, total),
+        video_dir=None if video_dir is None else Path(video_dir),
+    )

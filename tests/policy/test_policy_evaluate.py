@@ -126,8 +126,10 @@ def test_observation_history_is_padded_with_the_first_frame() -> None:
 
 def test_jobs_cover_every_trial_once() -> None:
     jobs = plan_jobs(["lift", "can"], ["Panda"], trials=5, workers=4)
-    assert [(t, r) for t, r, _ in jobs] == [("lift", "Panda")] * 2 + [("can", "Panda")] * 2
-    assert [trials for _, _, trials in jobs[:2]] == [[0, 1, 2], [3, 4]]
+    assert [(j.task, j.robot) for j in jobs] == [("lift", "Panda")] * 2 + [("can", "Panda")] * 2
+    assert [j.trials for j in jobs[:2]] == [[0, 1, 2], [3, 4]] and {j.placement for j in jobs} == {None}
+    placed = plan_jobs(["lift"], ["Panda"], trials=3, workers=2, placements=2)
+    assert [(j.placement, j.trials) for j in placed] == [(0, [0, 1, 2]), (1, [0, 1, 2])]
 
 
 def _report(trained: Path, workers: int, out_dir: Path | None = None) -> EvalReport:

@@ -17,12 +17,17 @@ REPORT_MD = "eval_report.md"
 
 
 def write_report(report: EvalReport, out_dir: Path) -> Path:
-    """Write ``eval_report.json`` and ``eval_report.md`` into ``out_dir``; returns the JSON path."""
+    """Write ``eval_report.json`` and ``eval_report.md`` into ``out_dir`` (each whole: a temporary
+    sibling renamed over the old); returns the JSON path."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / REPORT_MD).write_text(report.to_markdown() + "\n")
-    path = out_dir / REPORT_JSON
-    path.write_text(report.model_dump_json(indent=2))
-    return path
+    for name, text in (
+        (REPORT_MD, report.to_markdown() + "\n"),
+        (REPORT_JSON, report.model_dump_json(indent=2)),
+    ):
+        tmp = out_dir / f".{name}.tmp"
+        tmp.write_text(text)
+        tmp.replace(out_dir / name)
+    return out_dir / REPORT_JSON
 
 
 def read_report(path: Path) -> EvalReport:

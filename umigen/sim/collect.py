@@ -23,9 +23,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from schemas.episode import Episode, EpisodeMeta
+from schemas.placement import Placement
 from schemas.transform import Transform
 from umigen.sim.env import SimEnv, SimObservation
 from umigen.sim.experts import make_expert
+from umigen.sim.placement import PlacedEnv
 from umigen.sim.scene import poses_array
 from umigen.sim.spec import CONTROL_FREQ_HZ
 
@@ -52,7 +54,7 @@ class _Recorder:
         return np.stack(self.frames[key]).astype(dtype)
 
 
-def expert_rollout(env: SimEnv, seed: int, record: bool = False) -> tuple[bool, _Recorder | None]:
+def expert_rollout(env: SimEnv | PlacedEnv, seed: int, record: bool = False) -> tuple[bool, _Recorder | None]:
     """Run the task's expert for one episode reset with ``seed``; success = the task held at some step.
 
     With ``record`` the observations (the env's views must include "wrist" and "front"), actions and
@@ -155,6 +157,34 @@ def collect_expert_episodes(
                 episodes.append(_episode(rec, env, f"sim-{task}-{robot}-s{seed}-{i}", True))
     if len(episodes) < n:
         raise RuntimeError(f"{task}/{robot}: only {len(episodes)} of {n} expert episodes succeeded")
+    return episodes
+
+
+def collect_at_placements(
+    task: str,
+    robot: str,
+    placements: list[Placement],
+    *,
+    seed: int = 0,
+    points: int = 512,
+    camera_size: int = 84,
+    tries: int = 3,
+) -> list[Episode]:
+    """One successful expert demonstration of ``task`` on ``robot`` per placement (``umigen.sim.placement``),
+    in ``placements`` order: placement ``k``'s attempt ``j`` resets with ``episode_seed(seed, tries * k + j)``
+    and is named ``sim-{task}-{robot}-s{seed}-at{k}``. Raises RuntimeError naming the placement whose
+    ``tries`` attempts all failed."""
+    episodes: list[Episode] = []
+    with SimEnv(task, robot, points=points, camera_size=camera_size, seed=seed) as env:
+        for k, placement in enumerate(placements):
+            placed = PlacedEnv(env, placement)
+            for j in range(tries):
+                success, rec = expert_rollout(placed, episode_seed(seed, tries * k + j), record=True)
+                if success:
+                    episodes.append(_episode(rec, env, f"sim-{task}-{robot}-s{seed}-at{k}", True))
+                    break
+            else:
+                raise RuntimeError(f"{task}/{robot}: the expert failed {tries} times at {placement.xy}")
     return episodes
 
 

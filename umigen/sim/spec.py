@@ -44,14 +44,42 @@ class SceneObject:
 
 
 @dataclass(frozen=True)
+class PlacementRegion:
+    """Where the spatial-generalisation experiment places a task's ``object`` (its xy in the base frame,
+    m): the box from ``xy_min`` to ``xy_max``, much wider than robosuite's own placement range, where
+    the scripted expert still succeeds (measured: docs/experiments.md)."""
+
+    object: str
+    xy_min: tuple[float, float]
+    xy_max: tuple[float, float]
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        return ((self.xy_min[0] + self.xy_max[0]) / 2, (self.xy_min[1] + self.xy_max[1]) / 2)
+
+    @property
+    def half_range_m(self) -> tuple[float, float]:
+        return ((self.xy_max[0] - self.xy_min[0]) / 2, (self.xy_max[1] - self.xy_min[1]) / 2)
+
+    def contains(self, xy: tuple[float, float] | list[float], tol: float = 1e-9) -> bool:
+        return all(lo - tol <= v <= hi + tol for v, lo, hi in zip(xy, self.xy_min, self.xy_max, strict=True))
+
+    def describe(self) -> str:
+        (x0, y0), (x1, y1) = self.xy_min, self.xy_max
+        return f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m"
+
+
+@dataclass(frozen=True)
 class TaskSpec:
     """One task: episode ``horizon`` (control steps), crop box ``workspace`` ((2, 3) min/max corners, base
-    frame) and the recorded ``objects`` (the first is the manipulated one)."""
+    frame), the recorded ``objects`` (the first is the manipulated one) and, for the tasks of the
+    spatial experiment, the ``region`` its placed object may be put anywhere in."""
 
     name: str
     horizon: int
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]]
     objects: tuple[SceneObject, ...]
+    region: PlacementRegion | None = None
 
     def workspace_array(self) -> np.ndarray:
         """The crop box as a (2, 3) float64 array of min and max corners."""
@@ -75,6 +103,7 @@ SPECS: dict[str, TaskSpec] = {
         horizon=150,
         workspace=_TABLE_BOX,
         objects=(SceneObject("cube", "cube_main", "free", "cube_joint0"),),
+        region=PlacementRegion("cube", (-0.12, -0.12), (0.12, 0.12)),
     ),
     "Stack": TaskSpec(
         "Stack",
@@ -94,6 +123,7 @@ SPECS: dict[str, TaskSpec] = {
             SceneObject("can", "Can_main", "free", "Can_joint0"),
             SceneObject("bin", "bin2", "fixed"),
         ),
+        region=PlacementRegion("can", (0.0, -0.35), (0.2, -0.15)),
     ),
     "NutAssemblySquare": TaskSpec(
         "NutAssemblySquare",
@@ -112,6 +142,7 @@ SPECS: dict[str, TaskSpec] = {
             SceneObject("drawer", "cabinet_drawer", "slide", "cabinet_slide", parent="cabinet"),
             SceneObject("cabinet", "cabinet_main", "fixed"),
         ),
+        region=PlacementRegion("cabinet", (0.15, -0.12), (0.27, 0.12)),
     ),
 }
 
