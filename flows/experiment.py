@@ -2,6 +2,7 @@
 tasks, re-run until every result is in.
 
 - ``tables``: Tables 1 and 2, the simulation benchmark (``flows.tables``)
+- ``spatial``: spatial generalisation with and without VAO, the paper's Fig. 7 (``flows.spatial``)
 
 An experiment's command lives here and its flow in its own module; Prefect and the heavy modules are
 imported inside the commands, so ``umigen --help`` stays fast.
@@ -93,3 +94,57 @@ def tables(
         typer.echo(f"failed: {key}: {reason}", err=True)
     if r.failed:
         sys.exit(1)
+
+
+@experiment_app.command("spatial")
+def spatial(
+    task: Annotated[str, typer.Option(help="sim task: Lift | PickPlaceCan | CloseDrawer")],
+    config: Annotated[
+        Path | None, typer.Option(help="experiment config (default: experiments/spatial/<task>.yaml)")
+    ] = None,
+    steps: Annotated[
+        int | None, typer.Option(help="training steps of every policy (default: the config's)")
+    ] = None,
+    device: Annotated[str | None, typer.Option(help="cpu | cuda | cuda:N (default: the config's)")] = None,
+    workers: Annotated[int | None, typer.Option(help="evaluation processes (default: the config's)")] = None,
+    machine: Annotated[str | None, typer.Option(help="where it runs, as the report says it")] = None,
+    work_dir: Annotated[Path, typer.Option(help="datasets, specs and checkpoints")] = Path("runs/spatial"),
+    out: Annotated[Path, typer.Option("--out", "-o", help="folder of spatial_<task>.{json,md,png}")] = Path(
+        "docs/results"
+    ),
+    results: Results = None,
+    verbose: Verbose = False,
+) -> None:
+    """Spatial generalisation on one task, VAO on vs off (docs/experiments.md): collect sources →
+    generate ×2 → collect the oracle → train ×4 → evaluate → report; a re-run redoes no finished stage
+    and resumes an interrupted training from its last checkpoint."""
+    from tasks.optional import require
+
+    require("umigen.policy.runtime", "reexec_with_malloc_tuning", "policy")()
+    session = Session(verbose)
+    with user_errors():
+        from flows.models import SpatialParams
+        from flows.spatial import spatial_flow
+        from tasks.spatial import config_path, read_config
+
+        cfg = read_config(config_path(task, config), task)
+        train = {k: v for k, v in {"steps": steps, "device": device}.items() if v is not None}
+        cfg = cfg.model_copy(
+            update={
+                "train": cfg.train.model_copy(update=train),
+                "evaluation": cfg.evaluation.model_copy(
+                    update={"workers": workers or cfg.evaluation.workers}
+                ),
+            }
+        )
+        params = SpatialParams(
+            config=type(cfg).model_validate(cfg.model_dump()),
+            work_dir=work_dir,
+            out=out,
+            machine=machine,
+            commands=["umigen " + " ".join(sys.argv[1:])],
+            results=results,
+        )
+        session.ready()
+        r = spatial_flow(params)
+    typer.echo(f"{r.markdown}, {r.json_path}, {r.heatmap}")

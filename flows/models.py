@@ -10,6 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 from schemas.bounds import MAX_IMAGE_PX, MAX_POINTS, MAX_VOXEL_M
 from schemas.placement import Placement
 from schemas.policy import TrainConfig
+from schemas.spatial import SpatialConfig
 from tasks import tables
 
 DEFAULT_WORK_DIR = Path("runs/example")
@@ -229,3 +230,19 @@ class TablesResult(BaseModel):
     skipped: list[str] = Field(description="cells already recorded with the same settings")
     failed: dict[str, str] = Field(description="cells this run could not fill, with the reason")
     markdown: str = Field(description="path of tables.md")
+
+
+class SpatialParams(_Params):
+    """The spatial experiment of one task (``flows.spatial``): its config, where it works and reports."""
+
+    config: SpatialConfig
+    work_dir: Path = Field(default=Path("runs/spatial"), description="datasets, specs and checkpoints")
+    out: Path = Field(default=Path("docs/results"), description="folder of spatial_<task>.{json,md,png}")
+    machine: str | None = Field(default=None, description="where it runs (default: this CPU's model)")
+    commands: list[str] = Field(default_factory=list, description="the command lines, for the report")
+
+
+class SpatialResult(BaseModel):
+    json_path: str
+    markdown: str
+    heatmap: str

@@ -37,9 +37,12 @@ QUIET_ENV = {
     "PREFECT_LOGGING_HANDLERS_CONSOLE_LEVEL": "CRITICAL",
     "PREFECT_LOGGING_HANDLERS_CONSOLE_FLOW_RUNS_LEVEL": "CRITICAL",
     "PREFECT_LOGGING_HANDLERS_CONSOLE_TASK_RUNS_LEVEL": "CRITICAL",
+    "UMIGEN_ROBOSUITE_LOG_LEVEL": "ERROR",
 }
 """Defaults the command sets (an explicit environment wins): no telemetry calls; Prefect's console
-logs off, since the command prints its own progress and one-line errors (``--verbose`` keeps them)."""
+logs and robosuite's warnings (``umigen.sim``) off, since the command prints its own progress and
+one-line errors (``--verbose`` keeps them)."""
+VERBOSE_KEEPS = ("PREFECT_LOGGING", "UMIGEN_ROBOSUITE_LOG_LEVEL")
 
 SERVER_START_TIMEOUT_S = 120.0
 
@@ -47,7 +50,7 @@ SERVER_START_TIMEOUT_S = 120.0
 def configure_prefect(verbose: bool) -> None:
     """Set the command's Prefect defaults in the environment, before Prefect is imported."""
     for key, value in QUIET_ENV.items():
-        if verbose and key.startswith("PREFECT_LOGGING"):
+        if verbose and key.startswith(VERBOSE_KEEPS):
             continue
         os.environ.setdefault(key, value)
 

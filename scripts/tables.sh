@@ -31,20 +31,8 @@ lane_commands() {
   esac
 }
 
-running() { [ -f "$RUN/$1.pid" ] && kill -0 "$(cat "$RUN/$1.pid")" 2>/dev/null; }
-
-start_server() {
-  running server && return
-  PREFECT_HOME="$PWD/$RUN/prefect" PREFECT_SERVER_ANALYTICS_ENABLED=false nohup nice -n 10 setsid \
-    .venv/bin/python -m prefect server start --host 127.0.0.1 --port "$PORT" > "$LOGS/server.log" 2>&1 &
-  echo $! > "$RUN/server.pid"
-  for _ in $(seq 120); do
-    curl -sf "http://127.0.0.1:$PORT/api/health" > /dev/null && return
-    sleep 1
-  done
-  echo "the Prefect server did not start: see $LOGS/server.log" >&2
-  exit 1
-}
+# shellcheck source=scripts/background.sh
+source scripts/background.sh  # (the working directory is the repository, above)
 
 start_lane() {
   running "lane-$1" && { echo "lane $1 runs (pid $(cat "$RUN/lane-$1.pid"))"; return; }
@@ -54,14 +42,7 @@ start_lane() {
   echo "lane $1 started (pid $!, log $LOGS/lane-$1.log)"
 }
 
-stop() {
-  for name in lane-a lane-b server; do
-    if running "$name"; then
-      kill -- "-$(cat "$RUN/$name.pid")" && echo "stopped $name"
-    fi
-    rm -f "$RUN/$name.pid"
-  done
-}
+stop() { stop_all lane-a lane-b server; }
 
 status() {
   for name in server lane-a lane-b; do

@@ -9,6 +9,7 @@ import yaml
 from prefect import task
 
 from schemas.episode import Episode
+from schemas.placement import Placement
 from storage import materialise
 from tasks.caching import cached
 from tasks.optional import require
@@ -25,6 +26,26 @@ def collect_expert(
     """``n`` episodes of the scripted expert for ``task_name`` on ``robot``, seeded."""
     collect = require("umigen.sim", "collect_expert_episodes", "sim")
     return collect(task_name, robot, n, seed=seed, points=points, camera_size=camera_size)
+
+
+@task(
+    name="sim-collect-at",
+    task_run_name="sim-collect-{task_name}-{robot}-at-{placements_label}",
+    **cached(exclude=("placements_label",)),
+)
+def collect_at(
+    task_name: str,
+    robot: str,
+    placements: list[Placement],
+    seed: int = 0,
+    points: int = 1024,
+    camera_size: int = 84,
+    placements_label: str = "",
+) -> list[Episode]:
+    """One scripted-expert episode of ``task_name`` on ``robot`` per placement, seeded
+    (``umigen.sim.collect.collect_at_placements``); ``placements_label`` names the run."""
+    collect = require("umigen.sim.collect", "collect_at_placements", "sim")
+    return collect(task_name, robot, placements, seed=seed, points=points, camera_size=camera_size)
 
 
 def generate_from(

@@ -132,7 +132,7 @@ def test_jobs_cover_every_trial_once() -> None:
     assert [(j.placement, j.trials) for j in placed] == [(0, [0, 1, 2]), (1, [0, 1, 2])]
 
 
-def _report(trained: Path, workers: int, out_dir: Path | None = None) -> EvalReport:
+def _report(trained: Path, workers: int, out_dir: Path | None = None, on_trial=None) -> EvalReport:
     return evaluate(
         trained,
         ["reach"],
@@ -142,6 +142,7 @@ def _report(trained: Path, workers: int, out_dir: Path | None = None) -> EvalRep
         workers=workers,
         out_dir=out_dir,
         env_factory=ToyEnv,
+        **({"on_trial": on_trial} if on_trial else {}),
     )
 
 
@@ -162,8 +163,13 @@ def test_evaluate_is_seeded_and_reports_tasks_by_arms(trained: Path, tmp_path: P
     assert md[2] == f"| reach | {p.successes}/3 | {u.successes}/3 |"
 
 
-def test_parallel_spawned_workers_give_the_same_report(trained: Path) -> None:
-    assert _report(trained, workers=2).cells == _report(trained, workers=1).cells
+def test_parallel_spawned_workers_give_the_same_report_and_report_every_trial(trained: Path) -> None:
+    heard: dict[int, list[tuple[int, int]]] = {1: [], 2: []}
+    one, two = (
+        _report(trained, workers=w, on_trial=lambda d, t, w=w: heard[w].append((d, t))) for w in (1, 2)
+    )
+    assert two.cells == one.cells
+    assert heard[1] == heard[2] == [(k, 6) for k in range(1, 7)]  # 2 arms × 3 trials, one call each
 
 
 def test_comparison_table_shows_rates(trained: Path) -> None:

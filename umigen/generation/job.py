@@ -69,7 +69,10 @@ def variant_hash(
     episode's bytes do not change when another placement is edited (nor depend on what was cached)."""
     rest = spec.model_dump(mode="json", exclude={"placements", "source", "episodes", "objects"})
     boxes = [(o.name, o.role, o.boxes(n_sources)[source_index]) for o in spec.objects]
-    mine = spec.placements[placement_id]
+    mine = {
+        name: p if isinstance(p, list) else p.model_dump(mode="json")
+        for name, p in spec.placements[placement_id].items()
+    }
     text = json.dumps([rest, boxes, mine, annotation.model_dump(mode="json")], sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -225,7 +225,11 @@ def _run_jobs(
             while not trials_done.empty():
                 trials_done.get()
                 one_more()
-        return [f.result() for f in futures]
+        outcomes = [f.result() for f in futures]
+        while done < total:  # the last reports may still be on their way from the workers
+            trials_done.get(timeout=30)
+            one_more()
+        return outcomes
 
 
 def _cell(

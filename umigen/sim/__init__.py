@@ -10,13 +10,24 @@ Tasks ``Lift``, ``Stack``, ``PickPlaceCan``, ``NutAssemblySquare`` (robosuite 1.
 - ``replay_episode`` / ``replay_all``: replay validation with per-frame observation fidelity
 
 Importing this package does not import robosuite or MuJoCo; building an environment does (and sets
-``MUJOCO_GL=egl`` unless already set).
+``MUJOCO_GL=egl`` unless already set). With ``$UMIGEN_ROBOSUITE_LOG_LEVEL`` set (e.g. ``ERROR``, as the
+``umigen`` command sets it unless ``--verbose``), robosuite's log records below that level are dropped,
+in this process and in the processes it spawns (they import this package too).
 """
+
+import logging
+import os
 
 from umigen.sim.collect import collect_expert_episodes, expert_successes
 from umigen.sim.env import PrivilegedState, SimEnv, SimObservation
 from umigen.sim.replay import ReplayResult, replay_all, replay_episode
 from umigen.sim.spec import ROBOTS, TASKS
+
+ROBOSUITE_LOG_ENV = "UMIGEN_ROBOSUITE_LOG_LEVEL"
+if os.environ.get(ROBOSUITE_LOG_ENV):
+    _least = logging.getLevelName(os.environ[ROBOSUITE_LOG_ENV].upper())
+    # a filter, not a level: robosuite sets its logger's level when it is imported
+    logging.getLogger("robosuite_logs").addFilter(lambda record: record.levelno >= _least)
 
 __all__ = [
     "ROBOTS",
