@@ -72,19 +72,23 @@ def _start(args: list[str], env: dict[str, str]) -> subprocess.Popen:
 
 
 def _kill_during_training(proc: subprocess.Popen, train: Path, timeout_s: float = 600) -> Path:
-    """Kill ``proc``'s process group once a training under ``train`` has saved its first checkpoint;
-    returns that training's folder."""
+    """Kill ``proc``'s process group once a training under ``train`` has saved its first checkpoint
+    (step 5); returns that training's folder."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        first = sorted(train.glob("*/checkpoints/000005"))
-        if first:
+        saved = [p for p in train.glob("*/checkpoints/last") if p.read_text().strip() == "000005"]
+        if saved:  # the checkpoint, and the pointer a resumed training reads
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-            return first[0].parents[1]
+            return saved[0].parents[1]
         assert proc.poll() is None, proc.stderr.read()[-3000:] if proc.stderr else ""
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     raise AssertionError("no training checkpoint in time")
+
+
+def _steps(training: Path) -> list[int]:
+    return [json.loads(line)["step"] for line in (training / "train_log.jsonl").read_text().splitlines()]
 
 
 def test_a_tiny_experiment_killed_during_training_resumes_and_reports(
@@ -100,6 +104,7 @@ def test_a_tiny_experiment_killed_during_training_resumes_and_reports(
     killed = _kill_during_training(_start(args, env), work / "Lift" / "train")
     checkpoint = killed / "checkpoints" / "000005"
     saved = checkpoint.stat().st_mtime_ns
+    before = _steps(killed)  # the steps logged before the kill: 5 or more
     assert not (out / "spatial_Lift.json").exists()
 
     r = umigen(*args, env=env, timeout=900)
@@ -114,10 +119,9 @@ def test_a_tiny_experiment_killed_during_training_resumes_and_reports(
     assert ", cached (" in line("Lift oracle: 2 episodes")
     for vao in ("on", "off"):
         assert line(f"Lift generate vao {vao}: 2 episodes").endswith("1/1 branches cached, commit cached")
-    steps = [json.loads(line)["step"] for line in (killed / "train_log.jsonl").read_text().splitlines()]
-    assert steps.count(1) == 1  # never restarted from scratch
-    resumed_at = next(i for i in range(1, len(steps)) if steps[i] <= steps[i - 1])
-    assert steps[resumed_at] == 6 and steps[-1] == 20  # resumed right after the checkpoint at step 5
+    steps = _steps(killed)
+    assert steps[: len(before)] == before and steps[len(before)] == 6  # resumed from the checkpoint at 5
+    assert steps.count(1) == 1 and steps[-1] == 20  # never restarted from scratch, and finished
     assert checkpoint.stat().st_mtime_ns == saved and (killed / "checkpoints" / "000020").is_dir()
 
     report = SpatialReport.model_validate_json((out / "spatial_Lift.json").read_text())
