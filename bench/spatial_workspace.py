@@ -5,7 +5,8 @@ object appears in the wrist camera's first frame at the region's centre and corn
 centre, and its share of the image), to show the view differs across the region.
 
 Run: ``MUJOCO_GL=egl .venv/bin/python bench/spatial_workspace.py [--tasks Lift PickPlaceCan CloseDrawer]
-[--grid 7] [--workers 2] [--record]``; ``--record`` writes ``docs/results/spatial_workspace.{json,md}``.
+[--grid 7] [--workers 2] [--record]``; ``--record`` writes ``docs/results/spatial_workspace.{json,md}`` (the tasks measured replace their
+earlier records).
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ def markdown(found: list[dict], n: int) -> str:
         f"Produced by `bench/spatial_workspace.py --record --grid {n}`. Per task, the scripted Panda expert "
         f"once at each point of a {n} × {n} grid spanning the region (corners and edges included), the "
         "object placed uniformly within ±1.5 cm of the point; and where the placed object's centre lies in "
-        "the wrist camera's first frame (84 × 84 px) with the object at the region's centre and corners.",
+        "the wrist camera's first frame (84 × 84 px) with the object at the region's centre and corners (a pixel outside 0–84: not in view).",
         "",
         "| task | object | region | expert successes | failed at (x, y) |",
         "|---|---|---|---|---|",
@@ -134,8 +135,12 @@ def main() -> None:
             f"{task}: {r['successes']}/{r['trials']} in {r['region']}; failed at {r['failed_at']}", flush=True
         )
         found.append(r)
-    if args.record:
-        RECORD.with_suffix(".json").write_text(json.dumps(found, indent=1) + "\n")
+    if args.record:  # the tasks measured now replace their earlier records; the others are kept
+        path = RECORD.with_suffix(".json")
+        kept = {r["task"]: r for r in (json.loads(path.read_text()) if path.is_file() else [])}
+        kept |= {r["task"]: r for r in found}
+        found = [kept[t] for t in SPATIAL_TASKS if t in kept]
+        path.write_text(json.dumps(found, indent=1) + "\n")
         RECORD.write_text(markdown(found, args.grid))
 
 

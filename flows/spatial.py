@@ -44,17 +44,17 @@ from schemas.spatial import (
 from tasks import spatial, tables
 from tasks.caching import bind, code_version
 from tasks.materialise import commit_episodes
-from tasks.policy import dataset_fingerprint, evaluate_policy, train_config, train_policy
+from tasks.policy import dataset_fingerprint, evaluate_policy, train_config, train_policy, training_minutes
 from tasks.sim import collect_at
 
 STAGES = 7
 
 
 class Stages:
-    """Wall time and a progress artifact per stage; ``states`` holds each stage's cached-or-computed."""
+    """Wall time, a log line at its start and end, and a progress artifact advanced per stage."""
 
     def __init__(self, task_name: str) -> None:
-        self.task, self.times, self.states = task_name, [], {}
+        self.task, self.times = task_name, []
         self.progress = artifacts.FanoutProgress(
             artifacts.key("spatial", task_name, "stages"), STAGES, f"{task_name}: stages of the experiment"
         )
@@ -248,7 +248,6 @@ def spatial_flow(params: SpatialParams) -> SpatialResult:
     stages.start("report")
     points, random, arm_results = _results(config, evals, arms)
     region = spatial.region_of(config.task)
-    stages.end()
     report = SpatialReport(
         task=config.task,
         region={"xy_min": region.xy_min, "xy_max": region.xy_max},
@@ -266,9 +265,11 @@ def spatial_flow(params: SpatialParams) -> SpatialResult:
         commit=spatial.commit(),
         machine=params.machine or tables.machine_description(config.train.device),
         wall_minutes=[*stages.times, StageTime(stage="all", minutes=(time.perf_counter() - began) / 60)],
+        train_minutes={name: training_minutes(path) for name, path in checkpoints.items()},
         finished=tables.now_utc(),
     )
     written = spatial.write_report(report, params.out.resolve())
+    stages.end()
     artifacts.markdown(
         artifacts.key("spatial", config.task, "report"),
         written[1].read_text(),

@@ -167,5 +167,6 @@ class SpatialReport(_Strict):
     commands: list[str] = []
     commit: str = ""
     machine: str = ""
-    wall_minutes: list[StageTime] = []
+    wall_minutes: list[StageTime] = Field(default=[], description="this run's stages (cached ones are quick)")
+    train_minutes: dict[str, float] = Field(default={}, description="each training, over resumed runs")
     finished: str = ""

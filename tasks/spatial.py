@@ -189,7 +189,10 @@ def to_markdown(report: SpatialReport, heatmap: str) -> str:
             fid = f"| {f.episodes} | {f.nn_mm:.2f} | {100 * f.unseen_share:.1f}% "
             fid += f"| {f.replay_successes}/{f.episodes} |"
         data.append(f"| {name} | `{d.dataset}` | {d.episodes} {fid}")
-    times = ["| stage | minutes |", "|---|---|"] + [
+    trained = [
+        f"| training {name} (over resumed runs) | {m:.1f} |" for name, m in report.train_minutes.items()
+    ]
+    times = ["| stage (this run; cached stages take seconds) | minutes |", "|---|---|", *trained] + [
         f"| {t.stage} | {t.minutes:.1f} |" for t in report.wall_minutes
     ]
     region = report.region

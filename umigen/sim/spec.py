@@ -123,7 +123,7 @@ SPECS: dict[str, TaskSpec] = {
             SceneObject("can", "Can_main", "free", "Can_joint0"),
             SceneObject("bin", "bin2", "fixed"),
         ),
-        region=PlacementRegion("can", (0.0, -0.35), (0.2, -0.15)),
+        region=PlacementRegion("can", (-0.01, -0.41), (0.21, -0.09)),
     ),
     "NutAssemblySquare": TaskSpec(
         "NutAssemblySquare",
