@@ -15,7 +15,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-RUN=${SPATIAL_RUN_DIR:-runs/spatial}
+RUN=$(realpath -m "${SPATIAL_RUN_DIR:-runs/spatial}")
 PORT=${SPATIAL_PREFECT_PORT:-4214}
 LOGS="$RUN/logs"
 UMIGEN="$PWD/.venv/bin/umigen"
@@ -29,7 +29,7 @@ source scripts/background.sh  # (the working directory is the repository, above)
 run_commands() {
   local commands=()
   for task in "${TASKS[@]}"; do
-    commands+=("$UMIGEN experiment spatial --task $task --work-dir $RUN --results $PWD/$RUN/results ${EXTRA[*]}")
+    commands+=("$UMIGEN experiment spatial --task $task --work-dir $RUN --results $RUN/results ${EXTRA[*]}")
   done
   local IFS=';'
   echo "${commands[*]}"

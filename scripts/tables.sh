@@ -16,7 +16,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-RUN=${TABLES_RUN_DIR:-runs/tables}
+RUN=$(realpath -m "${TABLES_RUN_DIR:-runs/tables}")
 PORT=${TABLES_PREFECT_PORT:-4213}
 LOGS="$RUN/logs"
 UMIGEN="$PWD/.venv/bin/umigen"
@@ -24,7 +24,7 @@ read -r -a EXTRA <<< "${TABLES_ARGS:-}"
 mkdir -p "$LOGS"
 
 lane_commands() {
-  local common=("$UMIGEN" experiment tables --work-dir "$RUN" --results "$PWD/$RUN/results" "${EXTRA[@]}")
+  local common=("$UMIGEN" experiment tables --work-dir "$RUN" --results "$RUN/results" "${EXTRA[@]}")
   case "$1" in
     a) echo "${common[*]} --tasks Lift,PickPlaceCan && ${common[*]} --tasks NutAssemblySquare --configs W-DP3" ;;
     b) echo "${common[*]} --tasks CloseDrawer,Stack && ${common[*]} --tasks NutAssemblySquare --configs G-DP3,W-IDP3" ;;
