@@ -26,9 +26,9 @@ from schemas.placement import Placement
 from umigen.geometry.camera import project_points
 from umigen.geometry.transforms import apply, invert
 from umigen.sim.collect import episode_seed, expert_rollout
-from umigen.sim.env import SimEnv
 from umigen.sim.parallel import run_jobs
 from umigen.sim.placement import PlacedEnv, place_at, region_of
+from umigen.sim.sim_env import SimEnv
 
 RADIUS_M = 0.015
 RECORD = ROOT / "docs" / "results" / "spatial_workspace.md"

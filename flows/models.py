@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 
 from schemas.bounds import MAX_IMAGE_PX, MAX_POINTS, MAX_VOXEL_M
 from schemas.placement import Placement
-from schemas.policy import TrainConfig
+from schemas.policy import PolicyName, TrainConfig
 from schemas.spatial import SpatialConfig
 from tasks import tables
 
@@ -117,7 +117,7 @@ class TrainSettings(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    policy: Literal["dp3", "idp3"] = "dp3"
+    policy: PolicyName = "dp3"
     preset: str = "cpu"
     steps: int = Field(default=3000, ge=1)
     batch_size: int = Field(default=128, ge=1)

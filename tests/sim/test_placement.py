@@ -14,8 +14,8 @@ POINT, RADIUS = (0.1, -0.1), (0.015, 0.015)
 def placed_scenes(task: str, robot: str, seeds: list[int]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Per seed: the placed object's xy after a placed reset, and the arm's joints after a placed and
     a plain reset."""
-    from umigen.sim.env import SimEnv
     from umigen.sim.placement import PlacedEnv, region_of
+    from umigen.sim.sim_env import SimEnv
 
     name = region_of(task).object
     with SimEnv(task, robot, views=()) as env:

@@ -19,8 +19,8 @@ import logging
 import os
 
 from umigen.sim.collect import collect_expert_episodes, expert_successes
-from umigen.sim.env import PrivilegedState, SimEnv, SimObservation
 from umigen.sim.replay import ReplayResult, replay_all, replay_episode
+from umigen.sim.sim_env import PrivilegedState, SimEnv, SimObservation
 from umigen.sim.spec import ROBOTS, TASKS
 
 ROBOSUITE_LOG_ENV = "UMIGEN_ROBOSUITE_LOG_LEVEL"

@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from schemas.placement import Placement
-from umigen.sim.env import SimEnv, SimObservation
 from umigen.sim.scene import apply_placement
+from umigen.sim.sim_env import SimEnv, SimObservation
 from umigen.sim.spec import PlacementRegion, task_spec
 
 PLACEMENT_STREAM = 3
