@@ -126,11 +126,13 @@ def test_observation_history_is_padded_with_the_first_frame() -> None:
 
 def test_jobs_cover_every_trial_once() -> None:
     jobs = plan_jobs(["lift", "can"], ["Panda"], trials=5, workers=4)
-    assert [(t, r) for t, r, _ in jobs] == [("lift", "Panda")] * 2 + [("can", "Panda")] * 2
-    assert [trials for _, _, trials in jobs[:2]] == [[0, 1, 2], [3, 4]]
+    assert [(j.task, j.robot) for j in jobs] == [("lift", "Panda")] * 2 + [("can", "Panda")] * 2
+    assert [j.trials for j in jobs[:2]] == [[0, 1, 2], [3, 4]] and {j.placement for j in jobs} == {None}
+    placed = plan_jobs(["lift"], ["Panda"], trials=3, workers=2, placements=2)
+    assert [(j.placement, j.trials) for j in placed] == [(0, [0, 1, 2]), (1, [0, 1, 2])]
 
 
-def _report(trained: Path, workers: int, out_dir: Path | None = None) -> EvalReport:
+def _report(trained: Path, workers: int, out_dir: Path | None = None, on_trial=None) -> EvalReport:
     return evaluate(
         trained,
         ["reach"],
@@ -140,6 +142,7 @@ def _report(trained: Path, workers: int, out_dir: Path | None = None) -> EvalRep
         workers=workers,
         out_dir=out_dir,
         env_factory=ToyEnv,
+        **({"on_trial": on_trial} if on_trial else {}),
     )
 
 
@@ -160,8 +163,13 @@ def test_evaluate_is_seeded_and_reports_tasks_by_arms(trained: Path, tmp_path: P
     assert md[2] == f"| reach | {p.successes}/3 | {u.successes}/3 |"
 
 
-def test_parallel_spawned_workers_give_the_same_report(trained: Path) -> None:
-    assert _report(trained, workers=2).cells == _report(trained, workers=1).cells
+def test_parallel_spawned_workers_give_the_same_report_and_report_every_trial(trained: Path) -> None:
+    heard: dict[int, list[tuple[int, int]]] = {1: [], 2: []}
+    one, two = (
+        _report(trained, workers=w, on_trial=lambda d, t, w=w: heard[w].append((d, t))) for w in (1, 2)
+    )
+    assert two.cells == one.cells
+    assert heard[1] == heard[2] == [(k, 6) for k in range(1, 7)]  # 2 arms × 3 trials, one call each
 
 
 def test_comparison_table_shows_rates(trained: Path) -> None:

@@ -65,12 +65,39 @@ class Generation:
 
 
 @dataclass(frozen=True)
+class PlacementRegion:
+    """Where the spatial-generalisation experiment places a task's ``object`` (its xy in the base frame,
+    m): the box from ``xy_min`` to ``xy_max``, much wider than robosuite's own placement range, where
+    the scripted expert still succeeds (measured: docs/experiments.md)."""
+
+    object: str
+    xy_min: tuple[float, float]
+    xy_max: tuple[float, float]
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        return ((self.xy_min[0] + self.xy_max[0]) / 2, (self.xy_min[1] + self.xy_max[1]) / 2)
+
+    @property
+    def half_range_m(self) -> tuple[float, float]:
+        return ((self.xy_max[0] - self.xy_min[0]) / 2, (self.xy_max[1] - self.xy_min[1]) / 2)
+
+    def contains(self, xy: tuple[float, float] | list[float], tol: float = 1e-9) -> bool:
+        return all(lo - tol <= v <= hi + tol for v, lo, hi in zip(xy, self.xy_min, self.xy_max, strict=True))
+
+    def describe(self) -> str:
+        (x0, y0), (x1, y1) = self.xy_min, self.xy_max
+        return f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m"
+
+
+@dataclass(frozen=True)
 class TaskSpec:
     """One task: episode ``horizon`` (control steps), crop box ``workspace`` ((2, 3) min/max corners, base
     frame) and the recorded ``objects`` (the first is the manipulated one); ``env_class`` names its
     robosuite environment class, ``expert`` its scripted expert ``(robot) -> Expert``; ``base_xpos`` is
     where every arm's base stands (world frame) where it differs from robosuite's spot; ``generation``
-    how its demos are generated from (None: not generated from)."""
+    how its demos are generated from (None: not generated from); ``region``, for the tasks of the
+    spatial experiment, where its placed object may be put anywhere."""
 
     name: str
     horizon: int
@@ -80,6 +107,7 @@ class TaskSpec:
     expert: str
     base_xpos: tuple[float, float, float] | None = None
     generation: Generation | None = None
+    region: PlacementRegion | None = None
 
     def workspace_array(self) -> np.ndarray:
         """The crop box as a (2, 3) float64 array of min and max corners."""
@@ -112,6 +140,7 @@ SPECS: dict[str, TaskSpec] = {
         env_class="robosuite.environments.manipulation.lift:Lift",
         expert="umigen.sim.experts.lift:lift_expert",
         generation=Generation("cube", 0.05, "umigen.sim.generation_specs:lift_parts"),
+        region=PlacementRegion("cube", (-0.12, -0.12), (0.12, 0.12)),
     ),
     "Stack": TaskSpec(
         "Stack",
@@ -137,6 +166,7 @@ SPECS: dict[str, TaskSpec] = {
         expert="umigen.sim.experts.can:can_expert",
         base_xpos=(-0.4, -0.1, 0.0),  # robosuite: (-0.5, -0.1, 0)
         generation=Generation("can", 0.03, "umigen.sim.generation_specs:can_parts"),
+        region=PlacementRegion("can", (-0.01, -0.41), (0.21, -0.09)),
     ),
     "NutAssemblySquare": TaskSpec(
         "NutAssemblySquare",
@@ -160,6 +190,7 @@ SPECS: dict[str, TaskSpec] = {
         ),
         env_class="umigen.sim.drawer:CloseDrawer",
         expert="umigen.sim.experts.drawer:drawer_expert",
+        region=PlacementRegion("cabinet", (0.15, -0.12), (0.27, 0.12)),
     ),
 }
 """Every task by name: the benchmark's five, and any added by ``register_task``."""
