@@ -166,13 +166,11 @@ def _results(
     random = RandomResult(
         **{k: spatial.counts(rnd.cells[0]) for k, (_, rnd) in evals.items() if rnd is not None}
     )
-    arm_results = {}
-    for arm in config.evaluation.arms if arms is not None else []:
-        arm_results[arm] = ArmResult(
-            points=[
-                ArmPoint(xy=p.xy, **spatial.counts(arms.cell(config.task, arm, p)).model_dump()) for p in at
-            ]
-        )
+    arm_results: dict[str, ArmResult] = {}
+    if arms is not None:
+        for arm in config.evaluation.arms:
+            cells = [(p.xy, spatial.counts(arms.cell(config.task, arm, p))) for p in at]
+            arm_results[arm] = ArmResult(points=[ArmPoint(xy=xy, **c.model_dump()) for xy, c in cells])
     return points, random, arm_results
 
 

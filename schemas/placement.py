@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import cast
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
@@ -58,10 +59,11 @@ class PlacementGrid(BaseModel):
     @field_validator("points", mode="before")
     @classmethod
     def _pairs(cls, points: object) -> object:
-        for k, xy in enumerate(points if isinstance(points, list) else []):
-            if not (isinstance(xy, list) and len(xy) == 2):
+        listed = cast(list[object], points) if isinstance(points, list) else []
+        for k, xy in enumerate(listed):
+            if not (isinstance(xy, list) and len(cast(list[object], xy)) == 2):
                 raise ValueError(f"points.{k}: expected [x, y] in metres, got {xy!r}")
-        return points
+        return cast(object, points)
 
 
 def read_grid(path: Path) -> list[XY]:
@@ -80,7 +82,7 @@ def read_grid(path: Path) -> list[XY]:
 
 def parse_points(text: str, flag: str = "--placements") -> list[XY]:
     """``"x,y;x,y"`` as points; InputError naming ``flag`` when malformed."""
-    points = []
+    points: list[XY] = []
     for k, part in enumerate(p for p in text.split(";") if p.strip()):
         try:
             x, y = (float(v) for v in part.split(","))

@@ -151,6 +151,9 @@ class Filmed:
         self._keep()
         return out
 
+    def close(self) -> None:
+        self.env.close()
+
     def write(self, path: Path) -> Path:
         from PIL import Image
 
