@@ -183,7 +183,8 @@ def generate(
             r = flow(params)
     typer.echo(
         f"{r.dataset}@{r.version} (tag {r.tag}): {r.episodes} episodes, {r.written} written, "
-        f"{r.unchanged} unchanged; {r.branches - r.cached_branches} of {r.branches} branches computed"
+        f"{r.unchanged} unchanged, {r.deleted} deleted; {r.branches - r.cached_branches} of {r.branches} "
+        f"branches computed; the version holds {r.holds()}"
     )
 
 
@@ -384,7 +385,8 @@ def pipeline(
     g = r.generated
     typer.echo(f"collected: {r.collected.dataset}@{r.collected.version} (tag {r.collected.tag})")
     typer.echo(
-        f"generated: {g.dataset}@{g.version} (tag {g.tag}): {g.episodes} episodes, {g.written} written"
+        f"generated: {g.dataset}@{g.version} (tag {g.tag}): {g.episodes} episodes, {g.written} written; "
+        f"the version holds {g.holds()}"
     )
     if r.trained is not None:
         typer.echo(f"checkpoint: {r.trained.checkpoint}")

@@ -2,7 +2,8 @@
 
 Each spec is annotated (its job loaded and checked), then split into one task per source episode ×
 placement (its perturbations batched), run on the flow's task runner (threads here; Dask via
-``with_options(task_runner=...)``). All generated episodes go to the dataset in one materialisation,
+``with_options(task_runner=...)``). All generated episodes go to the dataset in one materialisation, replacing
+the specs' own earlier episodes (those they no longer generate are deleted in it),
 tagged with a readable name (``<spec names>-<hash of spec and source hashes>`` unless given) and carrying
 the lineage: flow run id, spec hashes, source content hashes, code version. A markdown artifact per spec
 holds the annotation it used; a progress artifact follows the fan-out; a table artifact lists the
@@ -18,8 +19,9 @@ from prefect.futures import as_completed
 from prefect.runtime import flow_run
 
 from flows import artifacts
-from flows.models import GenerateParams, GenerateResult
+from flows.models import NO_SPEC, GenerateParams, GenerateResult
 from flows.runtime import claim_run
+from storage.read import DatasetRef, spec_counts
 from tasks.caching import bind, code_version, fingerprint
 from tasks.generate import JobPlan, annotate, generate_branch, inputs_fingerprint
 from tasks.logs import fill
@@ -105,8 +107,11 @@ def _generate(params: GenerateParams) -> GenerateResult:
         default_tag=default_tag(plans),
         lineage=lineage(plans),
         flow_run_id=str(flow_run.id),
+        replace_specs=sorted({p.spec.name for p in plans}),
     )
     written = commit.result
+    held = spec_counts(DatasetRef(params.out, written.frames_version))
+    by_spec = {name or NO_SPEC: n for name, n in held.items()}
     artifacts.table(
         "generated-episodes",
         [
@@ -137,6 +142,9 @@ def _generate(params: GenerateParams) -> GenerateResult:
         branches=len(branches),
         cached_branches=cached,
         commit_cached=commit.cached,
+        deleted=written.episodes_deleted,
+        held=sum(by_spec.values()),
+        by_spec=by_spec,
     )
     artifacts.summary(
         "generate-summary",
@@ -144,7 +152,10 @@ def _generate(params: GenerateParams) -> GenerateResult:
         {
             "dataset version": f"{params.out}@{result.version}",
             "tag": result.tag,
-            "episodes written / unchanged": f"{result.written} / {result.unchanged}",
+            "episodes written / unchanged / deleted": (
+                f"{result.written} / {result.unchanged} / {result.deleted}"
+            ),
+            "the version holds": result.holds(),
             "branches computed / cached": f"{result.branches - cached} / {cached}",
             "specs": ", ".join(p.spec.name for p in plans),
         },

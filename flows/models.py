@@ -61,6 +61,10 @@ class GenerateParams(_Params):
 
 
 class GenerateResult(BaseModel):
+    """What a generation run did (``episodes`` generated now: ``written`` + ``unchanged``; ``deleted``:
+    the specs' earlier episodes they no longer generate) and what the version holds: ``held``
+    episodes, ``by_spec`` of them per spec name (``NO_SPEC``: recorded, or not naming their spec)."""
+
     flow_run_id: str
     dataset: str
     version: int
@@ -71,6 +75,16 @@ class GenerateResult(BaseModel):
     branches: int
     cached_branches: int
     commit_cached: bool
+    deleted: int = 0
+    held: int = 0
+    by_spec: dict[str, int] = Field(default_factory=dict)
+
+    def holds(self) -> str:
+        """``36 episodes (kiwi 36)``: what the version holds, by spec."""
+        return f"{self.held} episodes ({', '.join(f'{k} {n}' for k, n in self.by_spec.items())})"
+
+
+NO_SPEC = "(no spec)"
 
 
 class AnnotateParams(_Params):

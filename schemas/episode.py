@@ -53,6 +53,11 @@ class EpisodeMeta(BaseModel):
         description="generated episodes: hash of what of the spec they depend on (their placement, "
         "their source's boxes and annotation; not the other placements)",
     )
+    spec_name: str | None = Field(
+        default=None,
+        description="generated episodes: the name of the spec that produced them (a spec's run replaces "
+        "its own earlier episodes: docs/datasets.md)",
+    )
     success: bool | None = Field(default=None, description="replay or rollout success, when validated")
     placement: dict[str, list[float]] | None = Field(
         default=None, description="object name -> [dx, dy, dz, yaw] applied to the source"

@@ -10,12 +10,13 @@ says which), and ``URI@N`` of a frames version without its episodes commit is re
 from __future__ import annotations
 
 import dataclasses
+from collections import Counter
 from collections.abc import Iterable, Sequence
 
 import lance
 import numpy as np
 
-from schemas.episode import Episode
+from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
 from storage.arrow_codec import episode_from_tables
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
@@ -132,6 +133,14 @@ def open_episodes(ref: DatasetRef | str) -> lance.LanceDataset:
 
 def list_episode_ids(ref: DatasetRef | str) -> list[str]:
     return sorted(open_episodes(ref).to_table(columns=["episode_id"])["episode_id"].to_pylist())
+
+
+def spec_counts(ref: DatasetRef | str) -> dict[str | None, int]:
+    """Episodes of the referenced version by the name of the spec that generated them (None: recorded
+    ones, and generated ones written before episodes named their spec)."""
+    names = open_episodes(ref).to_table(columns=["meta_json"])["meta_json"].to_pylist()
+    counts = Counter(EpisodeMeta.model_validate_json(m).spec_name for m in names)
+    return dict(sorted(counts.items(), key=lambda kv: (kv[0] is None, kv[0] or "")))
 
 
 def read_episodes(ref: DatasetRef | str, episode_ids: Sequence[str] | None = None) -> list[Episode]:

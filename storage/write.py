@@ -2,11 +2,13 @@
 
 Rows are keyed by ``(episode_id, frame)`` in ``frames.lance`` and ``episode_id`` in ``episodes.lance``,
 so re-writing the same episodes adds no duplicates. Episodes whose content hash is already stored are
-skipped, so an identical re-run commits nothing new. ``frames.lance`` is committed first and
-``episodes.lance`` records the frames version it belongs to; a writer killed in between leaves both
-tables at readable versions, and the next write rewrites the episodes of the unpaired frames commit
-(whatever content it brings) so the pair is consistent again. The commit's lineage (flow run id, spec
-hash, source hashes, code version, …) is stored as Lance transaction properties of the frames commit.
+skipped, so an identical re-run commits nothing new. A write may replace stored episodes (``replaces``,
+e.g. a spec's earlier ones): those it no longer brings are deleted in its commit. ``frames.lance`` is
+committed first and ``episodes.lance`` records the frames version it belongs to; a writer killed in
+between leaves both tables at readable versions, and the next write rewrites the episodes of the
+unpaired frames commit (whatever content it brings) so the pair is consistent again. The commit's
+lineage (flow run id, spec hash, source hashes, code version, …) is stored as Lance transaction
+properties of the frames commit.
 """
 
 from __future__ import annotations
@@ -15,14 +17,14 @@ import dataclasses
 import hashlib
 import itertools
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import lance
 import numpy as np
 import pyarrow as pa
 from lance.fragment import write_fragments
 
-from schemas.episode import Episode
+from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
 from storage.arrow_codec import EPISODES_SCHEMA, EXTRA_SHAPE, episode_row, frames_table
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
@@ -38,7 +40,8 @@ UNPAIRED_PROP = f"{LINEAGE_PREFIX}unpaired"  # ids still to rewrite after a kill
 
 @dataclasses.dataclass(frozen=True)
 class MaterialiseResult:
-    """What one materialisation did: the frames version it produced (or found), rows written, tag."""
+    """What one materialisation did: the frames version it produced (or found), rows written, the
+    replaced episodes it deleted (``replaces``), tag."""
 
     frames_version: int
     episodes_version: int
@@ -46,6 +49,7 @@ class MaterialiseResult:
     episodes_unchanged: int
     frame_rows_written: int
     tag: str | None
+    episodes_deleted: int = 0
 
 
 def content_hash(episode: Episode) -> str:
@@ -105,11 +109,13 @@ def _rewritten_shorter(ds: lance.LanceDataset, frames: pa.Table) -> list[str]:
     ]
 
 
-def _merge(uri: str, table: pa.Table, keys: list[str], props: dict[str, str]) -> lance.LanceDataset:
+def _merge(
+    uri: str, table: pa.Table, keys: list[str], props: dict[str, str], deleted: Sequence[str] = ()
+) -> lance.LanceDataset:
     """Merge-insert ``table`` into the Lance dataset at ``uri`` (created if absent) as ONE commit.
 
     Frames of an episode rewritten shorter than it was are deleted in the same commit, so an
-    episode's rows are always exactly its latest write."""
+    episode's rows are always exactly its latest write; so are the rows of the ``deleted`` episodes."""
     opts = storage_options(uri)
     ds = _open(uri)
     if ds is None:
@@ -119,8 +125,9 @@ def _merge(uri: str, table: pa.Table, keys: list[str], props: dict[str, str]) ->
         ds = _open(uri)  # another writer created it first: merge into theirs
         assert ds is not None
     builder = ds.merge_insert(keys).when_matched_update_all().when_not_matched_insert_all()
-    if keys == FRAME_KEYS and (shorter := _rewritten_shorter(ds, table)):
-        builder = builder.when_not_matched_by_source_delete(f"{EPISODE_KEY} IN ({sql_strings(shorter)})")
+    gone = [*deleted, *(_rewritten_shorter(ds, table) if keys == FRAME_KEYS and table.num_rows else [])]
+    if gone:
+        builder = builder.when_not_matched_by_source_delete(f"{EPISODE_KEY} IN ({sql_strings(gone)})")
     txn, _ = builder.execute_uncommitted(table)
     txn = dataclasses.replace(txn, transaction_properties={**(txn.transaction_properties or {}), **props})
     return lance.LanceDataset.commit(uri, txn, read_version=txn.read_version, storage_options=opts)
@@ -250,6 +257,12 @@ class _Plan:
     untrusted: set[str]
     todo: list[Episode]
     tag: str | None
+    stale: list[str] = dataclasses.field(default_factory=list)
+    """Stored episodes the write replaces and no longer brings: deleted in its commit."""
+
+    @property
+    def changes(self) -> bool:
+        return bool(self.todo or self.stale)
 
     def tagged(self) -> bool:
         """Whether the tag (if any) already names both tables' latest versions."""
@@ -259,21 +272,50 @@ class _Plan:
         )
 
 
+Replaces = Callable[[EpisodeMeta], bool]
+"""Which stored episodes a write replaces: those of them it does not bring are deleted."""
+
+
+def stored_replaced(uri: str, replaces: Replaces | None, kept: set[str]) -> list[str]:
+    """The ids of the episodes stored at ``uri`` that ``replaces`` names, less those ``kept``, sorted."""
+    return _replaced(_open(table_uri(uri, EPISODES)), replaces, kept)
+
+
+def _replaced(episodes: lance.LanceDataset | None, replaces: Replaces | None, kept: set[str]) -> list[str]:
+    """The ids of the stored ``episodes`` that ``replaces`` names, less those ``kept``, sorted."""
+    if episodes is None or replaces is None:
+        return []
+    t = episodes.to_table(columns=[EPISODE_KEY, "meta_json"])
+    return sorted(
+        eid
+        for eid, meta in zip(t[EPISODE_KEY].to_pylist(), t["meta_json"].to_pylist(), strict=True)
+        if eid not in kept and replaces(EpisodeMeta.model_validate_json(meta))
+    )
+
+
 def _plan(
-    uri: str, episodes: Sequence[Episode], hashes: dict[str, str], tag: str | None, default_tag: str | None
+    uri: str,
+    episodes: Sequence[Episode],
+    hashes: dict[str, str],
+    tag: str | None,
+    default_tag: str | None,
+    replaces: Replaces | None = None,
 ) -> _Plan:
-    """Which episodes to write (their hash is not stored, or not trusted) and the tag to set."""
+    """Which episodes to write (their hash is not stored, or not trusted), which to delete (replaced,
+    not brought) and the tag to set."""
     stored, stored_episodes = _open(table_uri(uri, FRAMES)), _open(table_uri(uri, EPISODES))
     untrusted = _untrusted(stored, stored_episodes)
     known = {eid: h for eid, h in _hashes(stored_episodes).items() if eid not in untrusted}
     todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
+    stale = _replaced(stored_episodes, replaces, set(hashes))
+    moves = bool(todo or stale)
     if not tag and default_tag:
-        tag = _first_free(stored, default_tag, moves=bool(todo))
-    if tag and (named := _named(stored, tag, moves=bool(todo))) is not None:
+        tag = _first_free(stored, default_tag, moves=moves)
+    if tag and (named := _named(stored, tag, moves=moves)) is not None:
         raise InputError(uri, "tag", f"{tag!r} already names version {named}; choose another tag")
     if stored is None and "@" in uri.rstrip("/").rsplit("/", 1)[-1]:
         raise InputError(uri, "<uri>", "'@' in a new dataset's name: URI@NAME reads version or tag NAME")
-    return _Plan(stored, stored_episodes, untrusted, todo, tag)
+    return _Plan(stored, stored_episodes, untrusted, todo, tag, stale)
 
 
 def materialise(
@@ -285,6 +327,7 @@ def materialise(
     lineage: dict[str, str] | None = None,
     flow_run_id: str | None = None,
     hashes: Mapping[str, str] | None = None,
+    replaces: Replaces | None = None,
 ) -> MaterialiseResult:
     """Write ``episodes`` to the dataset at ``uri`` in one commit per table, tag it, record lineage.
 
@@ -301,6 +344,9 @@ def materialise(
         lineage: string key/values stored with the commit (spec hash, source hashes, code version…).
         flow_run_id: the Prefect flow run that produced them, kept per episode and per commit.
         hashes: ``content_hash`` of each episode by id, when the caller computed them already.
+        replaces: which stored episodes this write replaces (e.g. a spec's own earlier episodes):
+            those of them not among ``episodes`` are deleted in the same commit, so the version holds
+            exactly what this write brings of them.
     """
     ids = [e.meta.episode_id for e in episodes]
     if len(set(ids)) != len(ids):
@@ -309,19 +355,19 @@ def materialise(
     refuse_reserved_tag(uri, tag)
     given = hashes or {}
     hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}
-    plan = _plan(uri, episodes, hashes, tag, default_tag)
-    if not plan.todo and plan.frames is not None and (plan.tag is None or plan.tagged()):
+    plan = _plan(uri, episodes, hashes, tag, default_tag, replaces)
+    if not plan.changes and plan.frames is not None and (plan.tag is None or plan.tagged()):
         return _result(plan.frames, plan.episodes, 0, len(episodes), 0, plan.tag)  # a re-run
     props = {f"{LINEAGE_PREFIX}{k}": str(v) for k, v in (lineage or {}).items()}
     props[f"{LINEAGE_PREFIX}flow_run_id"] = flow_run_id or ""
     props[EPISODES_PROP] = json.dumps(sorted(hashes))
     tables = _frame_tables(uri, plan)  # bad columns are refused before the lease is even taken
     with WriterLease(uri) as lease:
-        planned, plan = plan, _plan(uri, episodes, hashes, tag, default_tag)
+        planned, plan = plan, _plan(uri, episodes, hashes, tag, default_tag, replaces)
         if [e.meta.episode_id for e in plan.todo] != [e.meta.episode_id for e in planned.todo]:
             tables = _frame_tables(uri, plan)  # another writer stored some of them meanwhile
         fds, eds, frame_rows = plan.frames, plan.episodes, 0
-        if plan.todo:
+        if plan.changes:
             fds, eds, frame_rows = _write(uri, plan, tables, hashes, props, flow_run_id, lease)
         elif fds is None or eds is None:
             raise ValueError("nothing to materialise: no episodes given and no dataset exists")
@@ -330,7 +376,7 @@ def materialise(
             _tag(fds, plan.tag, fds.version)
             _tag(eds, plan.tag, eds.version)
     written = len(plan.todo)
-    return _result(fds, eds, written, len(episodes) - written, frame_rows, plan.tag)
+    return _result(fds, eds, written, len(episodes) - written, frame_rows, plan.tag, len(plan.stale))
 
 
 def _frame_tables(uri: str, plan: _Plan) -> list[pa.Table]:
@@ -349,24 +395,38 @@ def _write(
     flow_run_id: str | None,
     lease: WriterLease,
 ) -> tuple[lance.LanceDataset, lance.LanceDataset, int]:
-    """Commit ``plan.todo``'s frames (``tables``), then their episodes rows naming that frames
-    version; returns both tables and the frame rows written."""
-    frames = pa.concat_tables(tables, promote_options="default")
+    """Commit ``plan.todo``'s frames (``tables``) and the deletion of ``plan.stale``'s, then their
+    episodes rows naming that frames version; returns both tables and the frame rows written."""
+    assert tables or plan.frames is not None  # nothing to write: only deletions from a stored dataset
+    frames = (
+        pa.concat_tables(tables, promote_options="default") if tables else plan.frames.schema.empty_table()
+    )
+    props = props | {EPISODES_PROP: json.dumps(sorted(json.loads(props[EPISODES_PROP]) + plan.stale))}
     lease.check()
-    fds = _merge(table_uri(uri, FRAMES), frames, FRAME_KEYS, props)
+    fds = _merge(table_uri(uri, FRAMES), frames, FRAME_KEYS, props, plan.stale)
     rows = [episode_row(e, flow_run_id, fds.version, hashes[e.meta.episode_id]) for e in plan.todo]
     eds_props = props | {FRAMES_VERSION_KEY: str(fds.version)}
-    if unpaired := plan.untrusted - {e.meta.episode_id for e in plan.todo}:
+    if unpaired := plan.untrusted - {e.meta.episode_id for e in plan.todo} - set(plan.stale):
         eds_props[UNPAIRED_PROP] = json.dumps(sorted(unpaired))
     lease.check()
     eds = _merge(
-        table_uri(uri, EPISODES), pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA), [EPISODE_KEY], eds_props
+        table_uri(uri, EPISODES),
+        pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA),
+        [EPISODE_KEY],
+        eds_props,
+        plan.stale,
     )
     return fds, eds, frames.num_rows
 
 
 def _result(
-    fds: lance.LanceDataset, eds: lance.LanceDataset, written: int, unchanged: int, rows: int, tag: str | None
+    fds: lance.LanceDataset,
+    eds: lance.LanceDataset,
+    written: int,
+    unchanged: int,
+    rows: int,
+    tag: str | None,
+    deleted: int = 0,
 ) -> MaterialiseResult:
     return MaterialiseResult(
         frames_version=fds.version,
@@ -375,4 +435,5 @@ def _result(
         episodes_unchanged=unchanged,
         frame_rows_written=rows,
         tag=tag,
+        episodes_deleted=deleted,
     )

@@ -4,6 +4,10 @@ Its cache key is the content of what it writes (target URI, episodes, tag, linea
 id), so a re-run that would write the same thing is Cached instead of repeated. The cached result is
 trusted only while the dataset still holds those episodes (``WhileOutputHolds``): after the dataset was
 deleted or restored to an older version, the write runs again.
+
+A generation run replaces its specs' own episodes (``of_specs``): the version it commits holds exactly
+what the specs generate now, the episodes they no longer generate deleted in the same commit; other
+specs' and recorded episodes stay.
 """
 
 from __future__ import annotations
@@ -14,17 +18,45 @@ from typing import Any
 
 from prefect import task
 
-from schemas.episode import Episode
+from schemas.episode import Episode, EpisodeMeta
 from storage import MaterialiseResult, materialise
-from storage.write import stored_hashes
+from storage.write import Replaces, stored_hashes, stored_replaced
 from tasks.caching import bind, cached, episode_hash, remembering_hashes
 from tasks.logs import say
+from umigen.generation.synthesize import generated_episode_id
+
+
+def of_specs(names: list[str] | None) -> Replaces | None:
+    """Which stored episodes a run of the specs ``names`` replaces: those a spec of one of these names
+    generated (``EpisodeMeta.spec_name``; one written before episodes named their spec: when its id
+    is the one that spec gives its source, placement and perturbation). None: no spec, none."""
+    if not names:
+        return None
+
+    def replaces(meta: EpisodeMeta) -> bool:
+        if meta.spec_name is not None:
+            return meta.spec_name in names
+        lin = meta.lineage
+        if not lin.generated or lin.source_episode_id is None or lin.placement_id is None:
+            return False
+        pert = lin.perturbation_id or 0
+        return any(
+            meta.episode_id == generated_episode_id(n, lin.source_episode_id, lin.placement_id, pert)
+            for n in names
+        )
+
+    return replaces
 
 
 def dataset_holds(inputs: dict[str, Any]) -> bool:
-    """Whether the dataset at ``inputs["uri"]`` holds every one of ``inputs["episodes"]`` as given."""
+    """Whether the dataset at ``inputs["uri"]`` holds every one of ``inputs["episodes"]`` as given, and
+    none of the episodes they replace besides."""
     stored = stored_hashes(inputs["uri"])
-    return all(stored.get(e.meta.episode_id) == episode_hash(e) for e in inputs["episodes"])
+    given = {e.meta.episode_id for e in inputs["episodes"]}
+    if not all(stored.get(e.meta.episode_id) == episode_hash(e) for e in inputs["episodes"]):
+        return False
+    replaces = of_specs(inputs.get("replace_specs"))
+    return not stored_replaced(inputs["uri"], replaces, given)
 
 
 def _run_name() -> str:
@@ -45,8 +77,10 @@ def materialise_episodes(
     default_tag: str | None = None,
     lineage: dict[str, str] | None = None,
     flow_run_id: str | None = None,
+    replace_specs: list[str] | None = None,
 ) -> MaterialiseResult:
-    """Write ``episodes`` to the dataset at ``uri`` in one commit per table (``storage.materialise``)."""
+    """Write ``episodes`` to the dataset at ``uri`` in one commit per table (``storage.materialise``);
+    the stored episodes of the specs ``replace_specs`` that ``episodes`` lacks are deleted in it."""
     hashes = {e.meta.episode_id: episode_hash(e) for e in episodes}
     written = materialise(
         uri,
@@ -56,10 +90,12 @@ def materialise_episodes(
         lineage=lineage,
         flow_run_id=flow_run_id,
         hashes=hashes,
+        replaces=of_specs(replace_specs),
     )
     say(
         f"{uri}@{written.frames_version} (tag {written.tag}): {written.episodes_written} episodes written, "
-        f"{written.episodes_unchanged} unchanged, {written.frame_rows_written:,} frame rows"
+        f"{written.episodes_unchanged} unchanged, {written.episodes_deleted} deleted, "
+        f"{written.frame_rows_written:,} frame rows"
     )
     return written
 
@@ -81,6 +117,10 @@ def commit_episodes(results: Path | None, uri: str, episodes: list[Episode], **o
     result, cached = state.result(), state.name == "Cached"
     if cached:
         result = dataclasses.replace(
-            result, episodes_written=0, episodes_unchanged=len(episodes), frame_rows_written=0
+            result,
+            episodes_written=0,
+            episodes_unchanged=len(episodes),
+            frame_rows_written=0,
+            episodes_deleted=0,
         )
     return Commit(result, cached)

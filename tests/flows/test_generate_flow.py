@@ -140,6 +140,29 @@ def test_changing_one_placement_recomputes_only_its_branches(first_run, prefect_
     assert sorted(d.changed) == sorted(f"toy-{s}-p001-q{q}" for s in SOURCE_IDS for q in range(9))
 
 
+def test_a_spec_regenerated_with_fewer_placements_leaves_exactly_its_new_episodes(
+    first_run, prefect_api, tmp_path
+):
+    out, src, results = str(tmp_path / "ds"), str(first_run["root"] / "src"), first_run["results"]
+    run_python(generate_code(first_run["spec"], out, results), prefect_api)
+    other = toy_spec(tmp_path / "other.yaml", src, name="other", placements=PLACEMENTS[:1])
+    run_python(generate_code(other, out, results), prefect_api)
+    fewer = toy_spec(tmp_path / "fewer.yaml", src, placements=PLACEMENTS[:1])
+    r = run_python(generate_code(fewer, out, results), prefect_api)
+    per_placement = len(SOURCE_IDS) * 9
+    toy = {f"toy-{s}-p000-q{q}" for s in SOURCE_IDS for q in range(9)}
+    others = {f"other-{s}-p000-q{q}" for s in SOURCE_IDS for q in range(9)}
+    assert set(open_episodes(out).to_table(columns=["episode_id"])["episode_id"].to_pylist()) == toy | others
+    assert set(pc.unique(open_frames(out).to_table(columns=["episode_id"])["episode_id"]).to_pylist()) == (
+        toy | others
+    )
+    assert [v.version for v in list_versions(out)] == [1, 2, 3] and r["version"] == 3  # one new version
+    assert r["deleted"] == 2 * per_placement and r["episodes"] == per_placement
+    assert r["held"] == 2 * per_placement and r["by_spec"] == {"other": per_placement, "toy": per_placement}
+    summary = run_artifacts(r["flow_run_id"])["generate-summary"].data
+    assert f"{2 * per_placement} episodes (other {per_placement}, toy {per_placement})" in summary
+
+
 def test_a_cached_commit_is_not_trusted_once_the_dataset_lost_it(first_run, prefect_api, tmp_path):
     out = str(tmp_path / "ds")
     other = read_episodes(first_run["out"], ["toy-toy-0-p000-q0"])[0]
@@ -156,12 +179,12 @@ KILL_IN_COMMIT = """
 import os, sys, time
 import storage.write as w
 real, calls = w._merge, []
-def merge(uri, table, keys, props):
+def merge(uri, *args):
     calls.append(uri)
     if len(calls) == 2:  # frames committed, episodes not yet
         open(os.environ["UMIGEN_TEST_MARK"], "w").close()
         time.sleep(600)
-    return real(uri, table, keys, props)
+    return real(uri, *args)
 w._merge = merge
 """
 

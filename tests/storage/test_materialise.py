@@ -147,6 +147,40 @@ def test_an_episode_rewritten_shorter_keeps_only_its_new_frames(tmp_path):
     np.testing.assert_array_equal(read_episode(uri, "a").point_cloud, shorter.point_cloud)
 
 
+def _of(owner: str):
+    return lambda meta: meta.spec_name == owner
+
+
+def _owned(eid: str, owner: str, seed: int = 0) -> Episode:
+    ep = make_episode(eid, seed=seed)
+    return Episode(**{**ep.__dict__, "meta": ep.meta.model_copy(update={"spec_name": owner})})
+
+
+def test_a_write_that_replaces_its_own_episodes_deletes_those_it_no_longer_brings_in_one_commit(tmp_path):
+    uri = str(tmp_path)
+    materialise(uri, [_owned("a1", "a"), _owned("a2", "a"), _owned("b1", "b"), make_episode("rec")])
+    r = materialise(uri, [_owned("a1", "a", seed=1)], replaces=_of("a"))
+    assert list_episode_ids(uri) == ["a1", "b1", "rec"]
+    assert sorted(set(open_frames(uri).to_table(columns=["episode_id"])["episode_id"].to_pylist())) == [
+        "a1",
+        "b1",
+        "rec",
+    ]
+    assert (r.episodes_written, r.episodes_deleted, r.frames_version) == (1, 1, 2)
+    assert [v.version for v in list_versions(uri)] == [1, 2]
+    assert sorted(diff_versions(uri, 1, 2).removed) == ["a2"]
+
+
+def test_a_write_that_only_deletes_replaced_episodes_is_one_version_and_its_rerun_none(tmp_path):
+    uri = str(tmp_path)
+    materialise(uri, [_owned("a1", "a"), _owned("a2", "a"), _owned("b1", "b")])
+    r = materialise(uri, [_owned("a1", "a")], replaces=_of("a"))
+    assert (r.episodes_written, r.episodes_unchanged, r.episodes_deleted) == (0, 1, 1)
+    assert list_episode_ids(uri) == ["a1", "b1"] and open_frames(uri).count_rows() == 2 * 5
+    again = materialise(uri, [_owned("a1", "a")], replaces=_of("a"))
+    assert again.episodes_deleted == 0 and [v.version for v in list_versions(uri)] == [1, 2]
+
+
 def test_a_default_tag_that_is_taken_gets_the_first_free_suffix(tmp_path):
     uri = str(tmp_path)
     assert materialise(uri, [make_episode("a")], default_tag="gen").tag == "gen"

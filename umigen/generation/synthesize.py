@@ -138,8 +138,9 @@ def camera_poses(src: SourceEpisode, R: np.ndarray, spec: GenerationSpec) -> np.
     return R @ src.T_base_cam
 
 
-def _episode_id(spec: GenerationSpec, src_id: str, v: Variant) -> str:
-    return f"{spec.name}-{src_id}-p{v.placement_id:03d}-q{v.perturbation_id}"
+def generated_episode_id(spec_name: str, source_id: str, placement_id: int, perturbation_id: int) -> str:
+    """The id of the episode spec ``spec_name`` generates from source episode ``source_id``."""
+    return f"{spec_name}-{source_id}-p{placement_id:03d}-q{perturbation_id}"
 
 
 def generate_variants(
@@ -190,7 +191,7 @@ def generate_variants(
             pad = np.arange(clouds.shape[2])[None, :] >= counts[b][:, None]
             cloud_cam[pad] = 0.0
         meta = EpisodeMeta(
-            episode_id=_episode_id(spec, ep.meta.episode_id, v),
+            episode_id=generated_episode_id(spec.name, ep.meta.episode_id, v.placement_id, v.perturbation_id),
             task=ep.meta.task,
             embodiment=ep.meta.embodiment,
             source=ep.meta.source,
@@ -204,6 +205,7 @@ def generate_variants(
             intrinsics=intrinsics or ep.meta.intrinsics,
             T_ee_cam=_ee_cam(spec, ep.meta.T_ee_cam),
             spec_hash=(spec_hashes or {}).get(v.placement_id),
+            spec_name=spec.name,
             placement={k: list(val) for k, val in offsets[b].items()},
         )
         out.append(
