@@ -163,11 +163,18 @@ def generate(
     """Generate demos from spec(s) and materialise them as one tagged dataset version."""
     session = Session(verbose)
     with user_errors():
-        from tasks.checks import check_dataset_uri, check_distinct, check_spec, check_tag_free
+        from tasks.checks import (
+            check_dataset_uri,
+            check_distinct,
+            check_points,
+            check_spec,
+            check_tag_free,
+        )
 
         check_dataset_uri(out)
         check_tag_free(out, tag)
         check_distinct(specs, [check_spec(s) for s in specs], "name")  # name + source name the ids
+        check_points(out, specs)
         from flows.generate import generate as generate_flow
         from flows.models import GenerateParams
 
@@ -215,8 +222,10 @@ def train(
     with user_errors():
         from flows.models import TrainEvalParams
         from flows.train_eval import train_eval
+        from tasks.checks import check_dataset_ref
         from tasks.policy import train_config
 
+        check_dataset_ref(dataset)
         cfg = train_config(
             dataset,
             out,

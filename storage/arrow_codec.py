@@ -20,6 +20,7 @@ from schemas.errors import InputError
 
 LINEAGE_COLUMNS = ("source_episode_id", "placement_id", "perturbation_id", "generated", "vao")
 OPTIONAL_FIXED = ("point_cloud_cam", "ee_pose", "cam_pose")
+CLOUD_COLUMNS = ("point_cloud", "point_cloud_cam")
 EXTRA_SHAPE = b"umigen.shape"
 """Field metadata of an extras column: the JSON per-frame shape of its array."""
 
@@ -84,6 +85,18 @@ def frames_table(episode: Episode) -> pa.Table:
         for k, c in cols.items()
     )
     return pa.table(cols, schema=schema)
+
+
+def points_per_frame(field: pa.Field) -> int | None:
+    """Points per frame of a cloud column of ``frames.lance`` (xyz + rgb per point: ``point_cloud``,
+    ``point_cloud_cam``, an extra of shape (N, 6)); None for another column."""
+    shape = (field.metadata or {}).get(EXTRA_SHAPE)
+    if shape is not None:
+        dims = json.loads(shape)
+        return dims[0] if len(dims) == 2 and dims[1] == 6 else None
+    if field.name in CLOUD_COLUMNS and pa.types.is_fixed_size_list(field.type):
+        return field.type.list_size // 6
+    return None
 
 
 def episode_row(episode: Episode, flow_run_id: str | None, frames_version: int, content_hash: str) -> dict:

@@ -12,17 +12,20 @@ from __future__ import annotations
 import dataclasses
 from collections import Counter
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 
 import lance
 import numpy as np
 
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
-from storage.arrow_codec import episode_from_tables
-from storage.location import EPISODES, FRAMES, storage_options, table_uri
+from storage.arrow_codec import episode_from_tables, points_per_frame
+from storage.location import EPISODES, FRAMES, is_remote, storage_options, table_uri
 
 FRAMES_VERSION_KEY = "umigen.frames_version"
 LATEST = "latest"
+SESSION_FILE = "session.json"
+"""What marks a session folder (docs/session.md): named when one is given where a dataset belongs."""
 MAX_VERSION = 2**63 - 1
 """Lance numbers versions with unsigned 64-bit integers; ours stay within a signed one."""
 
@@ -73,12 +76,49 @@ def sql_strings(values: Iterable[str]) -> str:
 
 
 def _dataset(uri: str, version: int | str | None) -> lance.LanceDataset:
+    """The table at ``uri`` (a dataset's ``frames.lance`` or ``episodes.lance``) at ``version``; what
+    is missing said in the user's words (``missing``)."""
     try:
         return lance.dataset(uri, version=version, storage_options=storage_options(uri))
-    except (FileNotFoundError, OSError, ValueError) as err:
-        raise FileNotFoundError(
-            f"{uri}: version {version if version is not None else 'latest'}: {err}"
-        ) from err
+    except (FileNotFoundError, OSError, ValueError):
+        raise missing(uri, version) from None
+
+
+def spans(numbers: Iterable[int]) -> str:
+    """``1–3, 5``: sorted numbers as runs."""
+    runs: list[list[int]] = []
+    for n in sorted(numbers):
+        if runs and n == runs[-1][-1] + 1:
+            runs[-1].append(n)
+        else:
+            runs.append([n])
+    return ", ".join(f"{r[0]}–{r[-1]}" if len(r) > 1 else str(r[0]) for r in runs)
+
+
+def missing(table: str, version: int | str | None) -> InputError | FileNotFoundError:
+    """What the table ``table`` at ``version`` not opening means: a version or tag the dataset lacks
+    (InputError naming those it has: ``runs/x: version: no version 7 (versions 1–3; tags: kiwi)``), or
+    no dataset at all (FileNotFoundError, saying when the folder is a session folder)."""
+    uri = table.rstrip("/").rpartition("/")[0]
+    try:
+        latest = lance.dataset(table, storage_options=storage_options(table))
+    except (FileNotFoundError, OSError, ValueError):
+        return FileNotFoundError(2, _no_dataset(uri), uri)
+    kind = "tag" if isinstance(version, str) else "version"
+    tags = ", ".join(sorted(latest.tags.list())) or "none"
+    versions = spans(v["version"] for v in latest.versions())
+    return InputError(uri, "version", f"no {kind} {version} (versions {versions}; tags: {tags})")
+
+
+def _no_dataset(uri: str) -> str:
+    if is_remote(uri):
+        return f"no dataset (no {FRAMES} under it)"
+    folder = Path(uri)
+    if (folder / SESSION_FILE).is_file():
+        return f"a session folder, not a dataset: ingest it first (umigen ingest {uri} --out URI)"
+    if folder.is_dir():
+        return f"no dataset in this folder (a dataset holds {FRAMES} and {EPISODES}: docs/datasets.md)"
+    return "no dataset (folder not found)"
 
 
 def paired_frames_version(episodes: lance.LanceDataset, version: int | None = None) -> int | None:
@@ -133,6 +173,15 @@ def open_episodes(ref: DatasetRef | str) -> lance.LanceDataset:
 
 def list_episode_ids(ref: DatasetRef | str) -> list[str]:
     return sorted(open_episodes(ref).to_table(columns=["episode_id"])["episode_id"].to_pylist())
+
+
+def dataset_points(uri: str) -> int | None:
+    """Points per frame of the dataset at ``uri`` (None: no dataset there yet)."""
+    try:
+        frames = lance.dataset(table_uri(uri, FRAMES), storage_options=storage_options(uri))
+    except (FileNotFoundError, OSError, ValueError):
+        return None
+    return points_per_frame(frames.schema.field("point_cloud"))
 
 
 def spec_counts(ref: DatasetRef | str) -> dict[str | None, int]:

@@ -26,7 +26,13 @@ from lance.fragment import write_fragments
 
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
-from storage.arrow_codec import EPISODES_SCHEMA, EXTRA_SHAPE, episode_row, frames_table
+from storage.arrow_codec import (
+    EPISODES_SCHEMA,
+    EXTRA_SHAPE,
+    episode_row,
+    frames_table,
+    points_per_frame,
+)
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
 from storage.lock import WriterLease
 from storage.read import FRAMES_VERSION_KEY, LATEST, sql_strings
@@ -218,7 +224,7 @@ def _check_columns(
             first, first_id = seen.setdefault(field.name, (field, eid))
             if not field.equals(first, check_metadata=True):
                 what = f"episode {eid!r} holds {_layout(field)}, episode {first_id!r} {_layout(first)}"
-                raise InputError(uri, field.name, f"{what}: one dataset holds one layout")
+                raise InputError(uri, field.name, _clash(field, what))
             if schema is None:
                 continue
             if field.name not in schema.names:
@@ -226,7 +232,7 @@ def _check_columns(
             kept = schema.field(field.name)
             if kept.type != field.type or (field.metadata and kept.metadata != field.metadata):
                 what = f"episode {eid!r} holds {_layout(field)}, the dataset {_layout(kept)}"
-                raise InputError(uri, field.name, what)
+                raise InputError(uri, field.name, _clash(field, what))
 
 
 def _as_legacy_extras(table: pa.Table, stored: lance.LanceDataset | None) -> pa.Table:
@@ -244,8 +250,18 @@ def _as_legacy_extras(table: pa.Table, stored: lance.LanceDataset | None) -> pa.
 
 
 def _layout(field: pa.Field) -> str:
+    """A column's layout in the user's words: a cloud's points per frame, else its type and shape."""
+    if (points := points_per_frame(field)) is not None:
+        return f"{points} points per frame"
     shape = (field.metadata or {}).get(EXTRA_SHAPE)
     return f"{field.type}" + (f" of shape {shape.decode()}" if shape else "")
+
+
+def _clash(field: pa.Field, what: str) -> str:
+    """``what`` (two layouts of ``field``) and what to do about it."""
+    if points_per_frame(field) is not None:
+        return f"{what}: one dataset holds one point count (write to another dataset, or match it)"
+    return f"{what}: one dataset holds one layout"
 
 
 @dataclasses.dataclass(frozen=True)

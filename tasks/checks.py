@@ -50,7 +50,7 @@ def check_spec(spec_path: Path) -> str:
         try:
             open_episodes(uri)
         except FileNotFoundError as err:
-            raise InputError(spec_path, "source.uri", f"no dataset ({err})") from None
+            raise InputError(spec_path, "source.uri", f"{uri}: {err.strerror or err}") from None
         selected = spec.source.episodes
     return f"{spec.name} of {uri} {selected or 'all'}"
 
@@ -101,6 +101,31 @@ def check_dataset_uri(uri: str, field: str = "--out") -> None:
         raise InputError(
             uri, field, f"'@' in a new dataset's name: {uri}@NAME would read version or tag NAME"
         )
+
+
+def check_dataset_ref(ref: str, field: str = "--dataset") -> None:
+    """A dataset version to read exists (``URI``, ``URI@<version>``, ``URI@<tag>``): otherwise one
+    line says what is there (the versions and tags it has, or a session folder, or nothing)."""
+    from storage.read import open_version
+
+    open_version(ref)
+
+
+def check_points(out: str, specs: list[Path]) -> None:
+    """Each spec generates as many points per frame as the dataset ``out`` holds, if it exists."""
+    from storage.read import dataset_points
+    from umigen.generation.job import read_spec
+
+    held = dataset_points(out)
+    for path in specs:
+        points = read_spec(path).points
+        if held is not None and points != held:
+            raise InputError(
+                path,
+                "points",
+                f"{points} points per frame, the dataset {out} holds {held}: one dataset holds one "
+                f"point count (generate into another --out, or set points: {held})",
+            )
 
 
 def check_file_out(path: Path, field: str = "--out") -> None:

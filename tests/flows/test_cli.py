@@ -221,7 +221,25 @@ BAD = {
         ["ingest", "{no_cal}", "--out", "{out}"],
         "{no_cal}/calibration.yaml: <file>: no calibration",
     ),
-    "dataset-missing": (["data", "show", "{out}"], "{out}/episodes.lance: version latest: "),
+    "dataset-missing": (["data", "show", "{out}"], "{out}: <file>: no dataset (folder not found)"),
+    "train-missing-version": (
+        ["train", "--dataset", "{root}/src@7", "--out", "{out}"],
+        "{root}/src: version: no version 7 (versions 1–3; tags: old, sources)",
+    ),
+    "train-missing-tag": (
+        ["train", "--dataset", "{root}/src@kiwi", "--out", "{out}"],
+        "{root}/src: version: no tag kiwi (versions 1–3; tags: old, sources)",
+    ),
+    "train-on-a-session-folder": (
+        ["train", "--dataset", "{session}", "--out", "{out}"],
+        "{session}: <file>: a session folder, not a dataset: ingest it first "
+        "(umigen ingest {session} --out URI)",
+    ),
+    "point-count-clash": (
+        ["generate", "{root}/t.yaml", "--out", "{root}/src"],
+        "{root}/t.yaml: points: 256 points per frame, the dataset {root}/src holds 600: "
+        "one dataset holds one point count",
+    ),
     "export-episode": (
         ["data", "export", "{root}/src", "{root}/x.zarr", "--episode", "zz"],
         "{root}/src: --episode: ",
@@ -269,7 +287,7 @@ BAD = {
     ),
     "diff-missing-version": (
         ["data", "diff", "{root}/src", "1", "99"],
-        "{root}/src/frames.lance: version 99: ",
+        "{root}/src: version: no version 99 (versions 1–3; tags: old, sources)",
     ),
     "pipeline-spec-alone": (
         ["pipeline", "--spec", "{root}/t.yaml", "--work-dir", "{out}"],

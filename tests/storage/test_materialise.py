@@ -195,12 +195,16 @@ def test_a_default_tag_that_is_taken_gets_the_first_free_suffix(tmp_path):
 def test_episodes_of_another_layout_are_refused_before_anything_is_written(tmp_path):
     uri = str(tmp_path)
     with pytest.raises(
-        InputError, match=r"point_cloud: episode 'b' holds fixed_size_list<item: float>\[48\]"
+        InputError,
+        match=r"point_cloud: episode 'b' holds 8 points per frame, episode 'a' 16 points per frame: "
+        "one dataset holds one point count",
     ):
         materialise(uri, [make_episode("a", N=16), make_episode("b", N=8)])
     assert not (tmp_path / "frames.lance").exists()
     materialise(uri, [make_episode("a", N=16)])
-    with pytest.raises(InputError, match=r"point_cloud: episode 'b' holds .*, the dataset"):
+    with pytest.raises(
+        InputError, match=r"point_cloud: episode 'b' holds 8 points per frame, the dataset 16 points"
+    ):
         materialise(uri, [make_episode("b", N=8)])
     plain = make_episode("c", seed=2)
     plain.extras["labels"] = np.zeros((5, 16, 6), np.float32)
