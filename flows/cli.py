@@ -210,10 +210,14 @@ def train(
     lr: Annotated[float, typer.Option(help="peak learning rate (AdamW, cosine decay)")] = 1e-4,
     device: Annotated[str, typer.Option(help="cpu | cuda | cuda:N")] = "cpu",
     seed: int = 42,
+    resume: Annotated[
+        bool, typer.Option(help="continue the run in --out (its dataset version and config must match)")
+    ] = False,
     results: Results = None,
     verbose: Verbose = False,
 ) -> None:
-    """Train a 3D diffusion policy (umigen.policy) on a dataset version."""
+    """Train a 3D diffusion policy (umigen.policy) on a dataset version. An --out that holds
+    checkpoints is refused unless --resume continues the same run."""
     from tasks.optional import require
 
     # glibc tuned for DP3's activations: 1.3-1.9x faster CPU steps
@@ -223,7 +227,7 @@ def train(
         from flows.models import TrainEvalParams
         from flows.train_eval import train_eval
         from tasks.checks import check_dataset_ref
-        from tasks.policy import train_config
+        from tasks.policy import check_out_dir, train_config
 
         check_dataset_ref(dataset)
         cfg = train_config(
@@ -238,8 +242,10 @@ def train(
             batch_size=batch_size,
             seed=seed,
             device=device,
+            resume=resume,
             progress=sys.stderr.isatty(),
         )
+        check_out_dir(cfg)
         session.ready()
         r = train_eval(TrainEvalParams(train=cfg, results=results))
     typer.echo(f"checkpoint: {r.checkpoint}")
@@ -317,7 +323,8 @@ def sim_collect(
             results=results,
         )
         session.ready()
-        r = flow(params)
+        with Progress().shown():
+            r = flow(params)
     typer.echo(f"{r.dataset}@{r.version} (tag {r.tag}): {len(r.episode_ids)} episodes ({r.written} written)")
 
 

@@ -22,6 +22,7 @@ import atexit
 import contextlib
 import ctypes
 import importlib.util
+import logging
 import os
 import signal
 import socket
@@ -44,12 +45,20 @@ logs off, since the command prints its own progress and one-line errors (``--ver
 SERVER_START_TIMEOUT_S = 120.0
 
 
+QUIET_LOGGERS = ("robosuite_logs",)
+"""Libraries' own console loggers the command keeps off the terminal unless ``--verbose``: robosuite's
+import-time warnings (no private macro file, robosuite_models, mink) and controller notes."""
+
+
 def configure_prefect(verbose: bool) -> None:
-    """Set the command's Prefect defaults in the environment, before Prefect is imported."""
+    """Set the command's Prefect defaults in the environment, before Prefect is imported, and keep the
+    ``QUIET_LOGGERS`` quiet unless ``verbose`` (set before the library is imported, which keeps it)."""
     for key, value in QUIET_ENV.items():
         if verbose and key.startswith("PREFECT_LOGGING"):
             continue
         os.environ.setdefault(key, value)
+    for name in QUIET_LOGGERS:
+        logging.getLogger(name).disabled = not verbose
 
 
 def _free_port() -> int:

@@ -8,6 +8,8 @@ checkpoint exists; evaluation by the checkpoint folder's content and the trial s
 
 from __future__ import annotations
 
+import contextlib
+import json
 from pathlib import Path
 from typing import Any, get_args
 
@@ -16,7 +18,7 @@ from pydantic import ValidationError
 
 from schemas import InputError
 from schemas.policy import Camera, EvalReport, Frame, OptimizerConfig, Preset, TrainConfig
-from storage.location import storage_options
+from storage.location import absolute, storage_options
 from storage.read import DatasetRef, open_episodes, open_version
 from tasks.caching import cached, fingerprint
 from tasks.optional import require
@@ -78,11 +80,58 @@ def _trained(inputs: dict[str, Any]) -> bool:
 
 
 def pinned(dataset: str) -> str:
-    """``URI@<number>`` of the version ``dataset`` reads: ``URI`` and ``URI@latest`` become the latest
-    complete version (the policy's reader opens the frames table by itself, and would read the newest
-    frames even without their episodes); a number or tag is kept."""
+    """``<absolute URI>@<number>`` of the version ``dataset`` reads, what a checkpoint records: ``URI``
+    and ``URI@latest`` become the latest complete version (the policy's reader opens the frames table
+    by itself, and would read the newest frames even without their episodes), a tag the version it
+    names now, a relative path the absolute one (from the current folder, as a checkpoint written
+    before checkpoints recorded absolute URIs is read)."""
     ref = DatasetRef.parse(dataset)
-    return dataset if ref.version is not None else f"{ref.uri}@{open_version(ref).number}"
+    return f"{absolute(ref.uri)}@{open_version(ref).number}"
+
+
+RESULT_FIELDS = ("dataset", "episodes", "policy", "steps", "batch_size", "optimizer", "ema", "seed")
+"""The TrainConfig fields that change what training computes (not where, how fast or how shown)."""
+
+
+def _difference(saved: Any, mine: Any, path: str) -> str | None:
+    """``path.to.field: saved, this run mine`` for the first leaf that differs, None if none does."""
+    if isinstance(saved, dict) and isinstance(mine, dict):
+        for key in sorted(saved.keys() | mine.keys()):
+            if (found := _difference(saved.get(key), mine.get(key), f"{path}.{key}")) is not None:
+                return found
+        return None
+    return None if saved == mine else f"{path}: {saved}, this run {mine}"
+
+
+def check_out_dir(config: TrainConfig) -> None:
+    """A training ``--out`` that already holds checkpoints is refused unless ``config.resume``, and
+    resumed only when its run trained on the same dataset version with the same config: otherwise
+    one line names the first field that differs (a saved dataset written as a relative path or a tag,
+    by an older checkpoint, is compared as the version it names now)."""
+    last = require("umigen.policy.checkpoint", "last_checkpoint", "policy")(config.out_dir)
+    if last is None:
+        return
+    saved = json.loads((last / "pretrained_model" / "train_config.json").read_text())
+    with contextlib.suppress(InputError, FileNotFoundError):  # a dataset gone since: named as saved
+        saved["dataset"] = pinned(saved["dataset"])
+    mine = config.model_dump(mode="json") | {"dataset": pinned(config.dataset)}
+    points = mine["policy"]["points"]
+    if points.get("source_points") is None:  # training fills it from the dataset (compared above)
+        points["source_points"] = saved.get("policy", {}).get("points", {}).get("source_points")
+    differs = next(
+        (d for k in RESULT_FIELDS if (d := _difference(saved.get(k), mine.get(k), k)) is not None), None
+    )
+    if differs is not None:
+        option = "--resume" if config.resume else "--out"
+        raise InputError(
+            config.out_dir, option, f"holds a run of another dataset or config ({differs}): pick a new --out"
+        )
+    if not config.resume:
+        raise InputError(
+            config.out_dir,
+            "--out",
+            f"holds checkpoints of this run (up to {last.name}): --resume continues it",
+        )
 
 
 @task(name="train", **cached(holds=_trained))

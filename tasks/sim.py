@@ -12,6 +12,7 @@ from schemas.episode import Episode
 from storage import materialise
 from tasks.caching import cached
 from tasks.optional import require
+from tasks.progress import report
 
 
 @task(
@@ -22,9 +23,14 @@ from tasks.optional import require
 def collect_expert(
     task_name: str, robot: str, n: int, seed: int = 0, points: int = 1024, camera_size: int = 84
 ) -> list[Episode]:
-    """``n`` episodes of the scripted expert for ``task_name`` on ``robot``, seeded."""
+    """``n`` episodes of the scripted expert for ``task_name`` on ``robot``, seeded; each kept one
+    reported as progress (``tasks.progress``)."""
     collect = require("umigen.sim", "collect_expert_episodes", "sim")
-    return collect(task_name, robot, n, seed=seed, points=points, camera_size=camera_size)
+
+    def reported(done: int, total: int) -> None:
+        report(f"sim collect {task_name}/{robot}", done, total)
+
+    return collect(task_name, robot, n, seed=seed, points=points, camera_size=camera_size, progress=reported)
 
 
 def generate_from(

@@ -506,6 +506,7 @@ def test_sim_collect_train_and_eval_from_the_command_line(prefect_api, tmp_path)
     r = umigen(*collect, "--points", "128", "--tag", "demo", env=env)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(f"{data}@1 (tag demo): 1 episodes")
+    assert "robosuite" not in r.stderr and "Finished in state" not in r.stderr  # quiet unless --verbose
     train = ["train", "--dataset", f"{data}@demo", "--out", str(run), "--obs", "wrist", "--frame", "base"]
     r = umigen(*train, "--steps", "2", "--batch-size", "4", env=env)
     assert r.returncode == 0, r.stderr
@@ -516,6 +517,23 @@ def test_sim_collect_train_and_eval_from_the_command_line(prefect_api, tmp_path)
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[:2] == ["| Task | Panda | UR5e |", "|---|---|---|"]
     assert r.stdout.splitlines()[2].startswith("| Lift | ") and r.stdout.count("/1") == 2
+
+
+def test_robosuite_s_console_logger_is_off_unless_verbose():
+    import logging
+
+    from flows.runtime import QUIET_LOGGERS, configure_prefect
+
+    logger, environ = logging.getLogger(QUIET_LOGGERS[0]), dict(os.environ)
+    try:
+        configure_prefect(verbose=False)
+        assert logger.disabled
+        configure_prefect(verbose=True)
+        assert not logger.disabled
+    finally:
+        logger.disabled = False
+        os.environ.clear()
+        os.environ.update(environ)
 
 
 def test_a_failing_command_prints_only_its_error_line_and_a_passing_one_its_warnings_one_line_each(capsys):

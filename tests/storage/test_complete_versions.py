@@ -82,4 +82,4 @@ def test_training_reads_the_latest_complete_version(half_written):
     from tasks.policy import pinned
 
     assert pinned(half_written) == pinned(f"{half_written}@latest") == f"{half_written}@1"
-    assert pinned(f"{half_written}@one") == f"{half_written}@one"
+    assert pinned(f"{half_written}@one") == f"{half_written}@1"  # a tag: the version it names

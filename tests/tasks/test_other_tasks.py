@@ -108,3 +108,30 @@ def test_missing_optional_parts_raise_a_clear_error(monkeypatch):
         train_config("ds", Path("unused"), "dp3")
     with pytest.raises(UnavailableError, match=r"umigen\.policy\.evaluate"):
         evaluate_policy.fn(None, ["lift"], ["Panda"], 1)
+
+
+SIM_PROGRESS = """
+import json
+from tasks.progress import listening
+from tasks.sim import collect_expert
+seen = []
+with listening(lambda step, done, total: seen.append([step, done, total])):
+    collect_expert.fn("Lift", "Panda", 1, points=128)
+print(json.dumps(seen))
+"""
+
+
+def test_sim_collect_reports_its_progress_after_each_attempt():
+    """In a fresh interpreter: a process holds one rendering environment."""
+    import json
+    import subprocess
+
+    from tests.flows.support import ROOT
+
+    r = subprocess.run(
+        [sys.executable, "-c", SIM_PROGRESS], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    seen = json.loads(r.stdout.strip().splitlines()[-1])
+    assert seen and seen[-1] == ["sim collect Lift/Panda", 1, 1]
+    assert all(total == 1 and done in (0, 1) for _, done, total in seen)

@@ -18,6 +18,7 @@ Episode layout (T frames; frame t is the observation before action t; dataset co
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -137,12 +138,14 @@ def collect_expert_episodes(
     points: int = 512,
     camera_size: int = 84,
     max_attempts: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> list[Episode]:
     """``n`` successful expert demonstrations of ``task`` on ``robot`` (see the module docstring).
 
     Attempt ``i`` resets with ``episode_seed(seed, i)`` and is named ``sim-{task}-{robot}-s{seed}-{i}``;
     failed attempts are skipped. Raises RuntimeError when ``max_attempts`` (default ``2 n + 5``) run out
-    first. Opens this process's one rendering environment for the duration of the call.
+    first. Opens this process's one rendering environment for the duration of the call. ``progress``
+    is told ``(kept, n)`` after each attempt.
     """
     attempts = 2 * n + 5 if max_attempts is None else max_attempts
     episodes: list[Episode] = []
@@ -153,6 +156,8 @@ def collect_expert_episodes(
             success, rec = expert_rollout(env, episode_seed(seed, i), record=True)
             if success:
                 episodes.append(_episode(rec, env, f"sim-{task}-{robot}-s{seed}-{i}", True))
+            if progress is not None:
+                progress(len(episodes), n)
     if len(episodes) < n:
         raise RuntimeError(f"{task}/{robot}: only {len(episodes)} of {n} expert episodes succeeded")
     return episodes
