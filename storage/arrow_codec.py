@@ -1,5 +1,9 @@
 """Episode ⇄ Arrow tables in the column contract of DESIGN.md §6.
 
+The clouds ``point_cloud`` and ``point_cloud_cam`` are stored one compressed frame per row
+(``schemas.cloud_column``); a dataset written before holds them as ``fixed_size_list<float32>[N*6]``
+and keeps that layout (``frames_table(..., compact=False)``); both read back alike.
+
 Per-frame arrays become columns of ``frames.lance``; ``Episode.extras`` arrays of shape (T, ...) become
 extra fixed-size-list columns named by their key, of the array's own number type, with the per-frame
 shape in the field's metadata (``umigen.shape``), so they read back with their dtype and shape. The
@@ -15,6 +19,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from schemas import cloud_column
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
 
@@ -41,16 +46,26 @@ def _ragged(array: np.ndarray) -> pa.Array:
     return pa.ListArray.from_arrays(offsets, pa.array(array.reshape(-1), pa.float32()))
 
 
-def frames_table(episode: Episode) -> pa.Table:
-    """One row per frame of ``episode``."""
+def _cloud(array: np.ndarray | None, counts: np.ndarray, T: int, N: int, compact: bool) -> pa.Array:
+    """(T, N, 6) float32 → the stored cloud column (compact or fixed-size); None → a null column."""
+    if not compact:
+        return _fixed(array, T, N * 6)
+    if array is None:
+        return pa.nulls(T, pa.binary())
+    return cloud_column.encode(np.asarray(array, dtype=np.float32), counts)
+
+
+def frames_table(episode: Episode, compact: bool = True) -> pa.Table:
+    """One row per frame of ``episode``; clouds stored compact (``schemas.cloud_column``), or as
+    fixed-size lists (``compact=False``: into a dataset written before)."""
     T, N = episode.length, episode.num_points
     lin = episode.meta.lineage
     cols: dict[str, pa.Array] = {
         "episode_id": pa.array([episode.meta.episode_id] * T, pa.string()),
         "frame": pa.array(np.arange(T, dtype=np.int32)),
-        "point_cloud": _fixed(episode.point_cloud, T, N * 6),
+        "point_cloud": _cloud(episode.point_cloud, episode.point_count, T, N, compact),
         "point_count": pa.array(episode.point_count, pa.int32()),
-        "point_cloud_cam": _fixed(episode.point_cloud_cam, T, N * 6),
+        "point_cloud_cam": _cloud(episode.point_cloud_cam, episode.point_count, T, N, compact),
         "agent_pos": _ragged(episode.agent_pos),
         "action": _ragged(episode.action),
         "ee_pose": _fixed(episode.ee_pose, T, 7),
@@ -80,8 +95,9 @@ def frames_table(episode: Episode) -> pa.Table:
         flat = pa.array(np.ascontiguousarray(value).reshape(-1))
         cols[key] = pa.FixedSizeListArray.from_arrays(flat, int(np.prod(value.shape[1:])))
         shapes[key] = json.dumps(list(value.shape[1:])).encode()
+    clouds = {k: cloud_column.cloud_field(k, N) for k in CLOUD_COLUMNS if compact}
     schema = pa.schema(
-        pa.field(k, c.type, metadata={EXTRA_SHAPE: shapes[k]} if k in shapes else None)
+        clouds.get(k) or pa.field(k, c.type, metadata={EXTRA_SHAPE: shapes[k]} if k in shapes else None)
         for k, c in cols.items()
     )
     return pa.table(cols, schema=schema)
@@ -94,8 +110,8 @@ def points_per_frame(field: pa.Field) -> int | None:
     if shape is not None:
         dims = json.loads(shape)
         return dims[0] if len(dims) == 2 and dims[1] == 6 else None
-    if field.name in CLOUD_COLUMNS and pa.types.is_fixed_size_list(field.type):
-        return field.type.list_size // 6
+    if field.name in CLOUD_COLUMNS:
+        return cloud_column.field_points(field)
     return None
 
 
@@ -146,6 +162,16 @@ EPISODES_SCHEMA = pa.schema(
 )
 
 
+def _uncloud(frames: pa.Table, name: str, N: int) -> np.ndarray | None:
+    """A cloud column (either layout) → (T, N, 6) float32, None when null."""
+    column = frames[name]
+    if column.null_count == len(column):
+        return None
+    if cloud_column.is_encoded(frames.schema.field(name)):
+        return cloud_column.decode(column, N)
+    return _unfixed(column, (N, 6))
+
+
 def _unfixed(column: pa.ChunkedArray, shape: tuple[int, ...]) -> np.ndarray | None:
     if column.null_count == len(column):
         return None
@@ -181,7 +207,7 @@ def episode_from_tables(meta_json: str, frames: pa.Table) -> Episode:
     if len(order) > 1 and not pc.all(pc.less(order[:-1], order[1:])).as_py():
         frames = frames.sort_by("frame")
     T = frames.num_rows
-    N = frames.schema.field("point_cloud").type.list_size // 6
+    N = cloud_column.field_points(frames.schema.field("point_cloud"))
     contract = {"episode_id", "frame", "point_count", "agent_pos", "action", "gripper", "timestamp_s"}
     contract |= {"point_cloud", *OPTIONAL_FIXED, *LINEAGE_COLUMNS}
     extras = {}
@@ -191,9 +217,9 @@ def episode_from_tables(meta_json: str, frames: pa.Table) -> Episode:
     gripper, stamps = frames["gripper"], frames["timestamp_s"]
     return Episode(
         meta=meta,
-        point_cloud=_unfixed(frames["point_cloud"], (N, 6)),
+        point_cloud=_uncloud(frames, "point_cloud", N),
         point_count=frames["point_count"].to_numpy().astype(np.int32),
-        point_cloud_cam=_unfixed(frames["point_cloud_cam"], (N, 6)),
+        point_cloud_cam=_uncloud(frames, "point_cloud_cam", N),
         agent_pos=_unragged(frames["agent_pos"]),
         action=_unragged(frames["action"]),
         ee_pose=_unfixed(frames["ee_pose"], (7,)),

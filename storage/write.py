@@ -24,6 +24,7 @@ import numpy as np
 import pyarrow as pa
 from lance.fragment import write_fragments
 
+from schemas.cloud_column import is_encoded
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
 from storage.arrow_codec import (
@@ -397,7 +398,8 @@ def materialise(
 
 def _frame_tables(uri: str, plan: _Plan) -> list[pa.Table]:
     """The frames rows of ``plan.todo``, checked against each other and the stored table."""
-    tables = [_as_legacy_extras(frames_table(e), plan.frames) for e in plan.todo]
+    compact = plan.frames is None or is_encoded(plan.frames.schema.field("point_cloud"))
+    tables = [_as_legacy_extras(frames_table(e, compact), plan.frames) for e in plan.todo]
     _check_columns(uri, plan.todo, tables, plan.frames)
     return tables
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 import pytest
 
 from schemas import InputError
@@ -119,3 +121,39 @@ def test_episode_selection_and_bad_input(toy_uri: str, tmp_path: Path) -> None:
         _data(toy_uri, tmp_path, episodes=["nope"])
     with pytest.raises(InputError, match="agent_pos: has 10 values per frame, the policy expects 7"):
         _data(toy_uri, tmp_path, policy=tiny_dp3(state_dim=7))
+
+
+def _as_episodes(uri: str) -> list:
+    """The toy dataset's episodes (its fixed-size clouds) as ``schemas.Episode``s, ordered by frame."""
+    from schemas import Episode, EpisodeMeta
+
+    table = open_frames(uri).to_table().sort_by([("episode_id", "ascending"), ("frame", "ascending")])
+    out = []
+    for eid in sorted(set(table["episode_id"].to_pylist())):
+        rows = table.filter(pc.equal(table["episode_id"], eid))
+        cloud = rows["point_cloud"].combine_chunks().flatten().to_numpy().reshape(rows.num_rows, -1, 6)
+        out.append(
+            Episode(
+                meta=EpisodeMeta(episode_id=eid),
+                point_cloud=cloud,
+                point_count=rows["point_count"].to_numpy().astype(np.int32),
+                agent_pos=np.stack(rows["agent_pos"].to_numpy(zero_copy_only=False)).astype(np.float32),
+                action=np.stack(rows["action"].to_numpy(zero_copy_only=False)).astype(np.float32),
+            )
+        )
+    return out
+
+
+def test_a_dataset_storage_wrote_compact_trains_on_the_same_batches(toy_uri: str, tmp_path: Path) -> None:
+    from storage import materialise
+
+    compact = str(tmp_path / "compact")
+    materialise(compact, _as_episodes(toy_uri))
+    assert open_frames(compact).schema.field("point_cloud").type == pa.binary()
+    a, b = _data(toy_uri, tmp_path / "a"), _data(compact, tmp_path / "b")
+    assert a.source_points == b.source_points
+    np.testing.assert_array_equal(a.points, b.points)
+    lance_loader = _data(compact, tmp_path / "c", loader="lance")
+    for step in (0, 3):
+        want, got = a.batch(step)["obs"]["point_cloud"], lance_loader.batch(step)["obs"]["point_cloud"]
+        np.testing.assert_array_equal(want.numpy(), got.numpy())

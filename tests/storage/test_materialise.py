@@ -271,3 +271,42 @@ def test_dataset_refs_parse_versions_and_tags():
     assert DatasetRef.parse("runs/ds@3") == DatasetRef("runs/ds", 3)
     assert DatasetRef.parse("runs/ds@gen") == DatasetRef("runs/ds", "gen")
     assert DatasetRef.parse("s3://b/p") == DatasetRef("s3://b/p")
+
+
+def _padded(eid: str, real: int = 10, N: int = 16, seed: int = 0) -> Episode:
+    """An episode whose frames hold ``real`` points then zero padding, rgb whole numbers 0–255."""
+    ep = make_episode(eid, N=N, seed=seed)
+    cloud = np.zeros_like(ep.point_cloud)
+    cloud[:, :real, :3] = ep.point_cloud[:, :real, :3]
+    cloud[:, :real, 3:] = np.round(np.clip(np.abs(ep.point_cloud[:, :real, 3:]) * 80, 0, 255))
+    cam = cloud.copy()
+    cam[:, :real, :3] += 0.5
+    counts = np.full(ep.length, real, np.int32)
+    return Episode(**{**ep.__dict__, "point_cloud": cloud, "point_cloud_cam": cam, "point_count": counts})
+
+
+def test_clouds_are_stored_one_compressed_frame_per_row_and_read_back_bit_for_bit(tmp_path):
+    odd = make_episode("odd", seed=3)  # no padding, rgb not whole numbers, a -0.0 in it
+    odd.point_cloud[0, 0, 3] = -0.0
+    eps = [_padded("a"), odd]
+    materialise(str(tmp_path), eps)
+    field = open_frames(str(tmp_path)).schema.field("point_cloud")
+    assert field.type == pa.binary() and field.metadata[b"umigen.points"] == b"16"
+    for ep, back in zip(eps, read_episodes(str(tmp_path), ["a", "odd"]), strict=True):
+        for name in ("point_cloud", "point_cloud_cam"):
+            assert getattr(back, name).tobytes() == getattr(ep, name).tobytes(), (ep.meta.episode_id, name)
+    stored = open_frames(str(tmp_path)).to_table(columns=["point_cloud"], filter="episode_id = 'a'")
+    assert max(len(v.as_py()) for v in stored["point_cloud"]) < 10 * 24  # 10 real points of 16, compressed
+
+
+def test_a_dataset_written_with_fixed_size_clouds_keeps_its_layout(tmp_path):
+    from storage.arrow_codec import EPISODES_SCHEMA, episode_row
+
+    uri, old = str(tmp_path), _padded("old")
+    lance.write_dataset(frames_table(old, compact=False), f"{uri}/frames.lance")
+    row = episode_row(old, None, 1, "0" * 64)
+    lance.write_dataset(pa.Table.from_pylist([row], schema=EPISODES_SCHEMA), f"{uri}/episodes.lance")
+    materialise(uri, [_padded("new", seed=1)])
+    assert pa.types.is_fixed_size_list(open_frames(uri).schema.field("point_cloud").type)
+    for ep in (old, _padded("new", seed=1)):
+        np.testing.assert_array_equal(read_episode(uri, ep.meta.episode_id).point_cloud, ep.point_cloud)

@@ -2,7 +2,8 @@
 
 ``frames.lance`` under the dataset URI holds one row per frame. The policy's cloud column is chosen by
 ``(camera, frame)`` (``constants.POINT_COLUMNS``: ``point_cloud``, ``wrist_view_cam`` or
-``point_cloud_cam``, ``front_point_cloud``), each ``fixed_size_list<float32>[M*6]`` (xyz + rgb 0–255),
+``point_cloud_cam``, ``front_point_cloud``), each M points of xyz + rgb 0–255 per frame, compressed
+(``schemas.cloud_column``) or a ``fixed_size_list<float32>[M*6]``,
 with its optional count column (``constants.COUNT_COLUMNS``: how many leading points are real);
 ``agent_pos`` and ``action`` are ``list<float32>``.
 
@@ -23,7 +24,7 @@ import numpy as np
 import pyarrow as pa
 import torch
 
-from schemas import InputError
+from schemas import InputError, cloud_column
 from schemas.policy import DP3Config, IDP3Config, TrainConfig
 from umigen.policy.common.points import CloudProcessor
 from umigen.policy.constants import (
@@ -87,11 +88,16 @@ def _list_column(table: pa.Table, name: str, path: str) -> np.ndarray:
 
 
 def _clouds(table: pa.Table, name: str, path: str) -> tuple[np.ndarray, np.ndarray | None]:
-    """A fixed_size_list<float32>[M*6] column → ((rows, M, 6) float32, point counts (rows,) or None)."""
+    """A cloud column, stored compact (``schemas.cloud_column``) or as fixed_size_list<float32>[M*6]
+    → ((rows, M, 6) float32, point counts (rows,) or None)."""
     col = table.column(name).combine_chunks()
     if col.null_count:
         raise InputError(path, name, f"{col.null_count} of the selected rows are null")
-    clouds = col.flatten().to_numpy().reshape(len(col), -1, RAW_POINT_CHANNELS)
+    field = table.schema.field(name)
+    if cloud_column.is_encoded(field):
+        clouds = cloud_column.decode(col, cloud_column.field_points(field))
+    else:
+        clouds = col.flatten().to_numpy().reshape(len(col), -1, RAW_POINT_CHANNELS)
     count_name = COUNT_COLUMNS.get(name)
     if count_name not in table.column_names:
         return clouds, None
@@ -150,7 +156,7 @@ class TrainingData:
         self.seed = config.seed
         self.n_obs = policy.n_obs_steps
         self.index = read_index(self.ds, self.path, config.episodes)
-        self.source_points = self.ds.schema.field(self.column).type.list_size // RAW_POINT_CHANNELS
+        self.source_points = cloud_column.field_points(self.ds.schema.field(self.column))
         rows = self._take(self.index.rows, [OBS_STATE, ACTION])
         self.state = _list_column(rows, OBS_STATE, self.path)
         self.action = _list_column(rows, ACTION, self.path)
