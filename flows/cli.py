@@ -34,8 +34,12 @@ data_app = typer.Typer(
     no_args_is_help=True,
 )
 sim_app = typer.Typer(help="Simulation: scripted-expert episodes.", no_args_is_help=True)
+policy_app = typer.Typer(help="Trained policies: export for inference.", no_args_is_help=True)
+cache_app = typer.Typer(help="Cached task results: clean.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
 app.add_typer(sim_app, name="sim")
+app.add_typer(policy_app, name="policy")
+app.add_typer(cache_app, name="cache")
 app.add_typer(experiment_app, name="experiment")
 app.add_typer(viz_app, name="viz")
 cli_data.register(data_app)
@@ -326,6 +330,39 @@ def sim_collect(
         with Progress().shown():
             r = flow(params)
     typer.echo(f"{r.dataset}@{r.version} (tag {r.tag}): {len(r.episode_ids)} episodes ({r.written} written)")
+
+
+@policy_app.command("export")
+def policy_export(
+    checkpoint: Annotated[Path, typer.Argument(help="a training run's --out, or one of its checkpoints")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="folder to write (what umigen eval loads)")],
+) -> None:
+    """Export a checkpoint for inference: its config and EMA weights, without the training state
+    (optimizer moments and raw weights)."""
+    with user_errors():
+        from tasks.optional import require
+
+        source = require("umigen.policy.checkpoint", "resolve_checkpoint", "policy")(checkpoint)
+        written = require("umigen.policy.checkpoint", "export_pretrained", "policy")(checkpoint, out)
+
+    def mb(folder: Path) -> float:
+        return sum(f.stat().st_size for f in folder.rglob("*") if f.is_file()) / 1e6
+
+    typer.echo(
+        f"{written}: {mb(written):.1f} MB (the checkpoint {source.parent}: {mb(source.parent):.1f} MB)"
+    )
+
+
+@cache_app.command("clean")
+def cache_clean(results: Results = None) -> None:
+    """Remove every cached task result (the next runs compute again; datasets are left alone)."""
+    from tasks.caching import clean, results_dir
+
+    done = clean(results)
+    typer.echo(
+        f"{results_dir(results)}: {done.results} results and {done.keys} records removed, "
+        f"{done.bytes / 1e6:.1f} MB freed"
+    )
 
 
 @app.command()

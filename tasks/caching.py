@@ -28,6 +28,7 @@ import functools
 import hashlib
 import json
 import os
+import shutil
 import threading
 import uuid
 import warnings
@@ -362,6 +363,30 @@ def cached(
         "result_serializer": DataSerializer(),
         "result_storage": results,
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class Cleaned:
+    """What ``clean`` removed: result files and cache key records, and their bytes."""
+
+    results: int
+    keys: int
+    bytes: int
+
+
+def clean(results: Path | str | None = None) -> Cleaned:
+    """Remove every cached task result under ``results_dir(results)`` and its key records (the
+    records first: a record whose result is gone counts as absent, so a run meanwhile recomputes).
+    The datasets the results were written into are left alone; the next runs compute again."""
+    root = results_dir(results)
+    folders, keys = _stores(root)
+    counts, total = {}, 0
+    for name, folder in (("keys", Path(keys.basepath)), ("results", folders)):
+        files = [f for f in folder.rglob("*") if f.is_file()] if folder.is_dir() else []
+        total += sum(f.stat().st_size for f in files)
+        counts[name] = len(files)
+        shutil.rmtree(folder, ignore_errors=True)
+    return Cleaned(counts["results"], counts["keys"], total)
 
 
 def bind(task: Task, results: Path | str | None) -> Task:

@@ -39,6 +39,8 @@ VERBS = [
     ["calibrate"],
     ["record"],
     ["deploy"],
+    ["policy", "export"],
+    ["cache", "clean"],
     *[["data", v] for v in ("versions", "tags", "show", "diff", "export", "restore", "check")],
 ]
 

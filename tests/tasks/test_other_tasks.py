@@ -83,6 +83,20 @@ def test_a_commit_hashes_each_episode_once_for_its_key_and_its_write(
     assert written.episodes_written == 2 and sorted(calls) == sorted(e.meta.episode_id for e in episodes)
 
 
+def test_cache_clean_removes_every_result_and_the_next_commit_runs_again(session, tmp_path, prefect_api):
+    from tasks.caching import clean
+
+    episodes = [ingest_session.fn(session, None, OPTIONS)]
+    results, uri = tmp_path / "results", str(tmp_path / "ds")
+    assert not commit_episodes(results, uri, episodes, tag="c").cached
+    assert commit_episodes(results, uri, episodes, tag="c").cached
+    done = clean(results)
+    assert done.results >= 1 and done.keys >= 1 and done.bytes > 0
+    assert not (results / "results").exists() and not (results / "keys").exists()
+    again = commit_episodes(results, uri, episodes, tag="c")
+    assert not again.cached and again.result.episodes_written == 0  # ran again; the dataset held them
+
+
 def test_the_example_spec_fits_its_session_and_follows_the_kiwi_protocol(session, tmp_path):
     ep = ingest_session.fn(session, None, OPTIONS)
     uri = str(tmp_path / "ds")

@@ -5,6 +5,7 @@ Public API (torch, diffusers and Lance are imported on first use, not by ``impor
 - ``make_config(name, preset="cpu", **kw)``: a typed ``DP3Config`` / ``IDP3Config`` (``schemas.policy``)
 - ``train(TrainConfig) -> Path``: the final checkpoint directory
 - ``load_policy(path)``: a policy from a checkpoint (safetensors + JSON only)
+- ``export_pretrained(checkpoint, out)``: what inference loads, without the training state
 - ``evaluate(checkpoint, task, robots, trials, seed) -> EvalReport``
 - ``reexec_with_malloc_tuning()``: restart a CPU training command with glibc tuned for it
 
@@ -22,6 +23,7 @@ _EXPORTS = {
     "make_policy": "umigen.policy.factory",
     "train": "umigen.policy.training",
     "load_policy": "umigen.policy.checkpoint",
+    "export_pretrained": "umigen.policy.checkpoint",
     "evaluate": "umigen.policy.evaluation",
     "reexec_with_malloc_tuning": "umigen.policy.runtime",
 }

@@ -183,6 +183,29 @@ def save_checkpoint(
     return final
 
 
+def export_pretrained(checkpoint: str | Path, out: Path) -> Path:
+    """Copy what inference loads of a checkpoint (``resolve_checkpoint``: a run's ``--out``, a
+    checkpoint folder or its ``pretrained_model``) to ``out``: ``config.json``, ``model.safetensors``
+    (EMA weights and normaliser) and ``train_config.json``, without the training state (optimizer
+    moments and raw weights, about two thirds of a checkpoint). ``load_policy(out)`` loads it; ``out``
+    is written whole (a temporary folder renamed), replacing an earlier export, never anything else."""
+    source = resolve_checkpoint(checkpoint)
+    load_weights(make_policy(read_policy_file(source / CONFIG_FILE).policy), source / MODEL_FILE)  # it loads
+    out = Path(out)
+    if out.exists() and not (out / CONFIG_FILE).is_file():
+        raise InputError(out, "--out", "exists and is not an exported policy: refusing to replace it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    for name in (CONFIG_FILE, MODEL_FILE, TRAIN_CONFIG_FILE):
+        if (source / name).is_file():
+            shutil.copy2(source / name, tmp / name)
+    shutil.rmtree(out, ignore_errors=True)
+    tmp.rename(out)
+    return out
+
+
 def last_checkpoint(out_dir: Path) -> Path | None:
     """The checkpoint ``checkpoints/last`` names: a folder of ``checkpoints`` itself (a name that
     leads anywhere else, by ``..``, an absolute path or a link, is an InputError)."""
