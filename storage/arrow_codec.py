@@ -46,13 +46,26 @@ def _ragged(array: np.ndarray) -> pa.Array:
     return pa.ListArray.from_arrays(offsets, pa.array(array.reshape(-1), pa.float32()))
 
 
-def _cloud(array: np.ndarray | None, counts: np.ndarray, T: int, N: int, compact: bool) -> pa.Array:
-    """(T, N, 6) float32 → the stored cloud column (compact or fixed-size); None → a null column."""
+CAM_RELATIVE_TO = ("point_cloud", "cam_pose")
+"""What the camera-frame cloud is stored against (``schemas.cloud_column``)."""
+
+
+def _cloud(
+    array: np.ndarray | None,
+    counts: np.ndarray,
+    T: int,
+    N: int,
+    compact: bool,
+    relative: tuple[np.ndarray, np.ndarray | None] | None = None,
+) -> pa.Array:
+    """(T, N, 6) float32 → the stored cloud column (compact or fixed-size; a compact one against
+    ``relative``'s base clouds and poses when the poses exist); None → a null column."""
     if not compact:
         return _fixed(array, T, N * 6)
     if array is None:
         return pa.nulls(T, pa.binary())
-    return cloud_column.encode(np.asarray(array, dtype=np.float32), counts)
+    against = relative if relative is not None and relative[1] is not None else None
+    return cloud_column.encode(np.asarray(array, dtype=np.float32), counts, against)
 
 
 def frames_table(episode: Episode, compact: bool = True) -> pa.Table:
@@ -65,7 +78,14 @@ def frames_table(episode: Episode, compact: bool = True) -> pa.Table:
         "frame": pa.array(np.arange(T, dtype=np.int32)),
         "point_cloud": _cloud(episode.point_cloud, episode.point_count, T, N, compact),
         "point_count": pa.array(episode.point_count, pa.int32()),
-        "point_cloud_cam": _cloud(episode.point_cloud_cam, episode.point_count, T, N, compact),
+        "point_cloud_cam": _cloud(
+            episode.point_cloud_cam,
+            episode.point_count,
+            T,
+            N,
+            compact,
+            (episode.point_cloud, episode.cam_pose),
+        ),
         "agent_pos": _ragged(episode.agent_pos),
         "action": _ragged(episode.action),
         "ee_pose": _fixed(episode.ee_pose, T, 7),
@@ -95,7 +115,11 @@ def frames_table(episode: Episode, compact: bool = True) -> pa.Table:
         flat = pa.array(np.ascontiguousarray(value).reshape(-1))
         cols[key] = pa.FixedSizeListArray.from_arrays(flat, int(np.prod(value.shape[1:])))
         shapes[key] = json.dumps(list(value.shape[1:])).encode()
-    clouds = {k: cloud_column.cloud_field(k, N) for k in CLOUD_COLUMNS if compact}
+    clouds = {
+        "point_cloud": cloud_column.cloud_field("point_cloud", N),
+        "point_cloud_cam": cloud_column.cloud_field("point_cloud_cam", N, CAM_RELATIVE_TO),
+    }
+    clouds = clouds if compact else {}
     schema = pa.schema(
         clouds.get(k) or pa.field(k, c.type, metadata={EXTRA_SHAPE: shapes[k]} if k in shapes else None)
         for k, c in cols.items()
@@ -162,16 +186,6 @@ EPISODES_SCHEMA = pa.schema(
 )
 
 
-def _uncloud(frames: pa.Table, name: str, N: int) -> np.ndarray | None:
-    """A cloud column (either layout) → (T, N, 6) float32, None when null."""
-    column = frames[name]
-    if column.null_count == len(column):
-        return None
-    if cloud_column.is_encoded(frames.schema.field(name)):
-        return cloud_column.decode(column, N)
-    return _unfixed(column, (N, 6))
-
-
 def _unfixed(column: pa.ChunkedArray, shape: tuple[int, ...]) -> np.ndarray | None:
     if column.null_count == len(column):
         return None
@@ -217,9 +231,9 @@ def episode_from_tables(meta_json: str, frames: pa.Table) -> Episode:
     gripper, stamps = frames["gripper"], frames["timestamp_s"]
     return Episode(
         meta=meta,
-        point_cloud=_uncloud(frames, "point_cloud", N),
+        point_cloud=cloud_column.read(frames, "point_cloud"),
         point_count=frames["point_count"].to_numpy().astype(np.int32),
-        point_cloud_cam=_uncloud(frames, "point_cloud_cam", N),
+        point_cloud_cam=cloud_column.read(frames, "point_cloud_cam"),
         agent_pos=_unragged(frames["agent_pos"]),
         action=_unragged(frames["action"]),
         ee_pose=_unfixed(frames["ee_pose"], (7,)),

@@ -10,6 +10,7 @@ import pyarrow.compute as pc
 import pytest
 
 from schemas import InputError
+from storage import materialise
 from tests.policy.support import tiny_dp3, tiny_idp3, tiny_train
 from tests.policy.toy import FAR, PAD, write_toy_dataset
 from umigen.policy.data import TrainingData, open_frames, parse_dataset
@@ -131,11 +132,16 @@ def _as_episodes(uri: str) -> list:
     out = []
     for eid in sorted(set(table["episode_id"].to_pylist())):
         rows = table.filter(pc.equal(table["episode_id"], eid))
-        cloud = rows["point_cloud"].combine_chunks().flatten().to_numpy().reshape(rows.num_rows, -1, 6)
+        cloud, cam = (
+            rows[c].combine_chunks().flatten().to_numpy().reshape(rows.num_rows, -1, 6)
+            for c in ("point_cloud", "point_cloud_cam")
+        )
         out.append(
             Episode(
                 meta=EpisodeMeta(episode_id=eid),
                 point_cloud=cloud,
+                point_cloud_cam=cam,
+                cam_pose=rows["cam_pose"].combine_chunks().flatten().to_numpy().reshape(-1, 7),
                 point_count=rows["point_count"].to_numpy().astype(np.int32),
                 agent_pos=np.stack(rows["agent_pos"].to_numpy(zero_copy_only=False)).astype(np.float32),
                 action=np.stack(rows["action"].to_numpy(zero_copy_only=False)).astype(np.float32),
@@ -145,8 +151,6 @@ def _as_episodes(uri: str) -> list:
 
 
 def test_a_dataset_storage_wrote_compact_trains_on_the_same_batches(toy_uri: str, tmp_path: Path) -> None:
-    from storage import materialise
-
     compact = str(tmp_path / "compact")
     materialise(compact, _as_episodes(toy_uri))
     assert open_frames(compact).schema.field("point_cloud").type == pa.binary()
@@ -157,3 +161,13 @@ def test_a_dataset_storage_wrote_compact_trains_on_the_same_batches(toy_uri: str
     for step in (0, 3):
         want, got = a.batch(step)["obs"]["point_cloud"], lance_loader.batch(step)["obs"]["point_cloud"]
         np.testing.assert_array_equal(want.numpy(), got.numpy())
+
+
+def test_camera_frame_clouds_stored_against_the_base_ones_train_alike(tmp_path: Path) -> None:
+    fixed = write_toy_dataset(tmp_path / "toy", episodes=3, view=False)
+    compact = str(tmp_path / "compact")
+    materialise(compact, _as_episodes(fixed))
+    policy = tiny_idp3(depth_range_m=(0.05, 1.0))
+    a, b = _data(fixed, tmp_path / "a", policy=policy), _data(compact, tmp_path / "b", policy=policy)
+    assert b.column == "point_cloud_cam" and "cam_pose" in b.cloud_columns
+    np.testing.assert_array_equal(a.points, b.points)

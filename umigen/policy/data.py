@@ -37,7 +37,6 @@ from umigen.policy.constants import (
     OBS_POINTS,
     OBS_STATE,
     POINT_COLUMNS,
-    RAW_POINT_CHANNELS,
 )
 from umigen.policy.windows import BatchSampler, sequence_windows
 
@@ -93,11 +92,7 @@ def _clouds(table: pa.Table, name: str, path: str) -> tuple[np.ndarray, np.ndarr
     col = table.column(name).combine_chunks()
     if col.null_count:
         raise InputError(path, name, f"{col.null_count} of the selected rows are null")
-    field = table.schema.field(name)
-    if cloud_column.is_encoded(field):
-        clouds = cloud_column.decode(col, cloud_column.field_points(field))
-    else:
-        clouds = col.flatten().to_numpy().reshape(len(col), -1, RAW_POINT_CHANNELS)
+    clouds = cloud_column.read(table, name)
     count_name = COUNT_COLUMNS.get(name)
     if count_name not in table.column_names:
         return clouds, None
@@ -171,6 +166,7 @@ class TrainingData:
         self.sampler = BatchSampler(len(self.windows), config.batch_size, config.seed)
         count = COUNT_COLUMNS.get(self.column)
         self.cloud_columns = [self.column, count] if count in self.ds.schema.names else [self.column]
+        self.cloud_columns += cloud_column.relative_to(self.ds.schema.field(self.column)) or ()
         self.points, self.kept = self._load_clouds() if config.loader == "memory" else (None, None)
 
     def _check_dims(self, policy: DP3Config | IDP3Config) -> None:
