@@ -2,9 +2,9 @@
 
 A frame's (N, 6) cloud (xyz metres + rgb 0–255, float32) is stored as one binary value, lossless:
 
-    b"UC1" · flags (1 byte) · points stored n (uint32, little-endian) · blosc(zstd, byte shuffle) of
-    [x₀…xₙ₋₁, y…, z…] float32 then [r…, g…, b…] (uint8 when every value is a whole number in
-    0–255, flag ``RGB_U8``; float32 otherwise)
+    b"UC2" · flags (1 byte) · points stored n (uint32) · bytes of the first block (uint32) ·
+    blosc(zstd, bit shuffle) of [x₀…xₙ₋₁, y…, z…] float32 · blosc(zstd, bit shuffle) of [r…, g…, b…]
+    (uint8 when every value is a whole number in 0–255, flag ``RGB_U8``; float32 otherwise)
 
 Only the frame's real points are stored (n = its ``point_count``) when its padding rows are all +0.0,
 as the contract writes them; a frame whose padding holds anything else is stored whole (n = N).
@@ -19,9 +19,9 @@ float64, so every machine computes it alike), mostly zero bits; its rgb omitted 
 cloud's (flag ``RGB_SAME``). Still lossless; reading it needs that frame's base cloud and pose (the
 column's metadata names them: ``RELATIVE_KEY``).
 
-Channel-major floats with byte shuffle, and rgb as bytes, are what compresses: on a VAO-generated
-dataset the two cloud columns take a third of their fixed-size size, and decoding every frame costs
-less than Lance's own zstd (``bench/disk.py``). Storage writes and reads the column; the policy's
+Channel-major floats with bit shuffle, and rgb as bytes, are what compresses: on a VAO-generated
+dataset the two cloud columns take a quarter of their fixed-size size, and decoding adds a few per
+cent to the training loader (``bench/disk.py``). Storage writes and reads the column; the policy's
 loader, which reads ``frames.lance`` directly, decodes it here too.
 """
 
@@ -36,10 +36,10 @@ import pyarrow as pa
 CODEC_KEY = b"umigen.codec"
 POINTS_KEY = b"umigen.points"
 CODEC = b"planar-blosc-zstd/1"
-MAGIC = b"UC1"
+MAGIC = b"UC2"
 RELATIVE_KEY = b"umigen.relative_to"
 RGB_U8, PREDICTED, RGB_SAME = 1, 2, 4
-_HEADER = struct.Struct("<3sBI")
+_HEADER = struct.Struct("<3sBII")
 CHANNELS = 6
 
 
@@ -47,7 +47,7 @@ CHANNELS = 6
 def _blosc():
     import numcodecs
 
-    return numcodecs.Blosc(cname="zstd", clevel=3, shuffle=numcodecs.Blosc.SHUFFLE)
+    return numcodecs.Blosc(cname="zstd", clevel=3, shuffle=numcodecs.Blosc.BITSHUFFLE)
 
 
 def cloud_field(name: str, points: int, relative_to: tuple[str, str] | None = None) -> pa.Field:
@@ -111,8 +111,8 @@ def encode_frame(
     whole = rgb.size and not np.signbit(rgb).any() and rgb.max() <= 255  # -0.0 would read back 0.0
     if whole and np.array_equal(rgb, np.round(rgb)):
         rgb, flags = rgb.astype(np.uint8), flags | RGB_U8
-    payload = _blosc().encode(xyz.tobytes() + rgb.tobytes())
-    return _HEADER.pack(MAGIC, flags, n) + payload
+    first = _blosc().encode(xyz)  # arrays, not bytes: the shuffle works on their element size
+    return _HEADER.pack(MAGIC, flags, n, len(first)) + first + _blosc().encode(rgb)
 
 
 def encode(
@@ -130,11 +130,13 @@ def decode_frame(
 ) -> None:
     """A stored frame into ``out`` (``points`` × 6 float32, zeroed by the caller); a frame stored
     against a base cloud needs that ``base`` (decoded) and ``pose``."""
-    magic, flags, n = _HEADER.unpack_from(value)
+    magic, flags, n, first = _HEADER.unpack_from(value)
     if magic != MAGIC or n > points:
         raise ValueError(f"not a stored cloud frame of at most {points} points")
-    raw = memoryview(_blosc().decode(memoryview(value)[_HEADER.size :]))
-    xyz = np.frombuffer(raw, np.float32, 3 * n).reshape(3, n)
+    if n == 0:
+        return  # a frame without real points: all padding
+    body = memoryview(value)[_HEADER.size :]
+    xyz = np.frombuffer(_blosc().decode(body[:first]), np.float32, 3 * n).reshape(3, n)
     if flags & PREDICTED:
         if base is None or pose is None:
             raise ValueError("a frame stored against its base cloud, read without it")
@@ -145,7 +147,7 @@ def decode_frame(
         out[:n, 3:] = base[:n, 3:]
         return
     rgb_type = np.uint8 if flags & RGB_U8 else np.float32
-    out[:n, 3:] = np.frombuffer(raw, rgb_type, 3 * n, offset=12 * n).reshape(3, n).T
+    out[:n, 3:] = np.frombuffer(_blosc().decode(body[first:]), rgb_type, 3 * n).reshape(3, n).T
 
 
 def decode(

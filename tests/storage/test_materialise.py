@@ -288,11 +288,13 @@ def _padded(eid: str, real: int = 10, N: int = 16, seed: int = 0) -> Episode:
 def test_clouds_are_stored_one_compressed_frame_per_row_and_read_back_bit_for_bit(tmp_path):
     odd = make_episode("odd", seed=3)  # no padding, rgb not whole numbers, a -0.0 in it
     odd.point_cloud[0, 0, 3] = -0.0
-    eps = [_padded("a"), odd]
+    empty = _padded("empty")  # a frame without real points, as VAO can leave
+    empty.point_cloud[1], empty.point_cloud_cam[1], empty.point_count[1] = 0.0, 0.0, 0
+    eps = [_padded("a"), odd, empty]
     materialise(str(tmp_path), eps)
     field = open_frames(str(tmp_path)).schema.field("point_cloud")
     assert field.type == pa.binary() and field.metadata[b"umigen.points"] == b"16"
-    for ep, back in zip(eps, read_episodes(str(tmp_path), ["a", "odd"]), strict=True):
+    for ep, back in zip(eps, read_episodes(str(tmp_path), ["a", "odd", "empty"]), strict=True):
         for name in ("point_cloud", "point_cloud_cam"):
             assert getattr(back, name).tobytes() == getattr(ep, name).tobytes(), (ep.meta.episode_id, name)
     stored = open_frames(str(tmp_path)).to_table(columns=["point_cloud"], filter="episode_id = 'a'")
