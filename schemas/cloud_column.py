@@ -3,7 +3,7 @@
 A frame's (N, 6) cloud (xyz metres + rgb 0–255, float32) is stored as one binary value, lossless:
 
     b"UC2" · flags (1 byte) · points stored n (uint32) · bytes of the first block (uint32) ·
-    blosc(zstd, bit shuffle) of [x₀…xₙ₋₁, y…, z…] float32 · blosc(zstd, bit shuffle) of [r…, g…, b…]
+    blosc(lz4, bit shuffle) of [x₀…xₙ₋₁, y…, z…] float32 · blosc(lz4, bit shuffle) of [r…, g…, b…]
     (uint8 when every value is a whole number in 0–255, flag ``RGB_U8``; float32 otherwise)
 
 Only the frame's real points are stored (n = its ``point_count``) when its padding rows are all +0.0,
@@ -20,9 +20,10 @@ cloud's (flag ``RGB_SAME``). Still lossless; reading it needs that frame's base 
 column's metadata names them: ``RELATIVE_KEY``).
 
 Channel-major floats with bit shuffle, and rgb as bytes, are what compresses: on a VAO-generated
-dataset the two cloud columns take a quarter of their fixed-size size, and decoding adds a few per
-cent to the training loader (``bench/disk.py``). Storage writes and reads the column; the policy's
-loader, which reads ``frames.lance`` directly, decodes it here too.
+dataset the two cloud columns take 30 % of their fixed-size size (lz4 within 10 % of zstd's size at
+2.5× its speed), and the training loader decodes them at a few per cent of its cost (``bench/disk.py``).
+Each episode's checks and predictions are computed for all its frames at once. Storage writes and
+reads the column; the policy's loader, which reads ``frames.lance`` directly, decodes it here too.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ import pyarrow as pa
 
 CODEC_KEY = b"umigen.codec"
 POINTS_KEY = b"umigen.points"
-CODEC = b"planar-blosc-zstd/1"
+CODEC = b"planar-blosc/2"
 MAGIC = b"UC2"
 RELATIVE_KEY = b"umigen.relative_to"
 RGB_U8, PREDICTED, RGB_SAME = 1, 2, 4
@@ -47,7 +48,7 @@ CHANNELS = 6
 def _blosc():
     import numcodecs
 
-    return numcodecs.Blosc(cname="zstd", clevel=3, shuffle=numcodecs.Blosc.BITSHUFFLE)
+    return numcodecs.Blosc(cname="lz4", clevel=5, shuffle=numcodecs.Blosc.BITSHUFFLE)
 
 
 def cloud_field(name: str, points: int, relative_to: tuple[str, str] | None = None) -> pa.Field:
@@ -65,20 +66,20 @@ def relative_to(field: pa.Field) -> tuple[str, str] | None:
     return tuple(value.decode().split(",")) if value else None  # type: ignore[return-value]
 
 
-def predict(base_xyz: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """(n, 3) base-frame points seen from a camera at ``pose`` (T_base_cam as xyz + qx qy qz qw):
-    R^T (p - t), in float64 elementwise arithmetic (no BLAS: the same bits on every machine), as
-    float32."""
-    t, (x, y, z, w) = pose[:3].astype(np.float64), pose[3:].astype(np.float64)
+def predict(base_xyz: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """(T, N, 3) base-frame points seen from cameras at ``poses`` (T, 7) (``T_base_cam`` as xyz + qx
+    qy qz qw): R^T (p - t) per frame, as float32. Elementwise float64 arithmetic (no BLAS), so every
+    machine, and every batch of frames, computes the same bits."""
+    poses = poses.astype(np.float64)
+    x, y, z, w = (poses[:, i, None] for i in range(3, 7))
     R = (
         (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
         (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
         (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
     )
-    d = [base_xyz[:, i].astype(np.float64) - t[i] for i in range(3)]
-    return np.stack([R[0][j] * d[0] + R[1][j] * d[1] + R[2][j] * d[2] for j in range(3)], 1).astype(
-        np.float32
-    )
+    d = [base_xyz[..., i].astype(np.float64) - poses[:, i, None] for i in range(3)]
+    seen = [R[0][j] * d[0] + R[1][j] * d[1] + R[2][j] * d[2] for j in range(3)]
+    return np.stack(seen, -1).astype(np.float32)
 
 
 def is_encoded(field: pa.Field) -> bool:
@@ -93,61 +94,62 @@ def field_points(field: pa.Field) -> int:
     return field.type.list_size // CHANNELS
 
 
-def encode_frame(
-    cloud: np.ndarray, count: int, base: np.ndarray | None = None, pose: np.ndarray | None = None
-) -> bytes:
-    """One frame's (N, 6) float32 cloud, of which ``count`` leading points are real, as stored;
-    against the frame's ``base`` cloud and ``pose`` when both are given (see the module)."""
-    n = count if count < len(cloud) and not cloud[count:].view(np.uint32).any() else len(cloud)
-    real = cloud[:n]
-    xyz = np.ascontiguousarray(real[:, :3].T, dtype=np.float32)
-    rgb = np.ascontiguousarray(real[:, 3:].T, dtype=np.float32)
-    flags = 0
-    if base is not None and pose is not None and np.isfinite(pose).all():
-        xyz = xyz.view(np.uint32) ^ np.ascontiguousarray(predict(base[:n, :3], pose).T).view(np.uint32)
-        flags |= PREDICTED
-        if rgb.tobytes() == np.ascontiguousarray(base[:n, 3:].T, dtype=np.float32).tobytes():
-            rgb, flags = rgb[:, :0], flags | RGB_SAME
-    whole = rgb.size and not np.signbit(rgb).any() and rgb.max() <= 255  # -0.0 would read back 0.0
-    if whole and np.array_equal(rgb, np.round(rgb)):
-        rgb, flags = rgb.astype(np.uint8), flags | RGB_U8
-    first = _blosc().encode(xyz)  # arrays, not bytes: the shuffle works on their element size
-    return _HEADER.pack(MAGIC, flags, n, len(first)) + first + _blosc().encode(rgb)
+def _stored_points(clouds: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Points stored per frame: its count when every padding row is +0.0, else all N."""
+    N = clouds.shape[1]
+    padding = np.arange(N)[None, :, None] >= counts[:, None, None]
+    clean = ~((clouds.view(np.uint32) != 0) & padding).reshape(len(clouds), -1).any(axis=1)
+    return np.where(clean & (counts < N), counts, N).astype(np.int64)
 
 
 def encode(
     clouds: np.ndarray, counts: np.ndarray, relative: tuple[np.ndarray, np.ndarray] | None = None
 ) -> pa.Array:
     """(T, N, 6) float32 clouds and their (T,) point counts → a binary array of T stored frames;
-    ``relative``: the (T, N, 6) base clouds and (T, 7) poses to store them against."""
-    bases, poses = relative if relative is not None else ([None] * len(clouds), [None] * len(clouds))
-    frames = zip(clouds, counts, bases, poses, strict=True)
-    return pa.array([encode_frame(c, int(k), b, p) for c, k, b, p in frames], pa.binary())
+    ``relative``: the (T, N, 6) base clouds and (T, 7) poses to store them against (a frame whose
+    pose is not finite is stored on its own)."""
+    clouds = np.asarray(clouds, np.float32)
+    T, N = clouds.shape[:2]
+    stored = _stored_points(clouds, counts)
+    real = np.arange(N)[None, :, None] < stored[:, None, None]
+    xyz = clouds[..., :3].view(np.uint32).copy()
+    rgb = np.ascontiguousarray(clouds[..., 3:])
+    predicted = np.zeros(T, bool)
+    same_rgb = np.zeros(T, bool)
+    if relative is not None:
+        base, poses = relative
+        predicted = np.isfinite(poses).all(axis=1)
+        xyz[predicted] ^= predict(base[predicted, :, :3], poses[predicted]).view(np.uint32)
+        same = (rgb.view(np.uint32) == base[..., 3:].view(np.uint32)) | ~real
+        same_rgb = predicted & same.reshape(T, -1).all(axis=1)
+    whole = (~np.signbit(rgb) & (rgb <= 255) & (rgb == np.round(rgb))) | ~real
+    as_bytes = whole.reshape(T, -1).all(axis=1)  # -0.0 would read back 0.0: not a whole byte
+    rgb_u8 = np.where(as_bytes[:, None, None], rgb, 0).astype(np.uint8)
+    out = []
+    for t in range(T):
+        n = int(stored[t])
+        flags = PREDICTED * predicted[t] | RGB_SAME * same_rgb[t] | RGB_U8 * as_bytes[t]
+        first = _blosc().encode(np.ascontiguousarray(xyz[t, :n].T))  # arrays: shuffled by element size
+        colours = rgb_u8[t, :n] if as_bytes[t] else rgb[t, :n]
+        second = b"" if same_rgb[t] or n == 0 else _blosc().encode(np.ascontiguousarray(colours.T))
+        out.append(_HEADER.pack(MAGIC, int(flags), n, len(first)) + first + second)
+    return pa.array(out, pa.binary())
 
 
-def decode_frame(
-    value: bytes, points: int, out: np.ndarray, base: np.ndarray | None = None, pose: np.ndarray | None = None
-) -> None:
-    """A stored frame into ``out`` (``points`` × 6 float32, zeroed by the caller); a frame stored
-    against a base cloud needs that ``base`` (decoded) and ``pose``."""
+def _decode_frame(value: pa.Buffer, points: int, out: np.ndarray) -> tuple[int, int]:
+    """A stored frame into ``out`` (``points`` × 6 float32, zeroed by the caller), a predicted one's
+    xyz still as its stored bits, rgb not filled when the base cloud's; returns (flags, points n)."""
     magic, flags, n, first = _HEADER.unpack_from(value)
     if magic != MAGIC or n > points:
         raise ValueError(f"not a stored cloud frame of at most {points} points")
     if n == 0:
-        return  # a frame without real points: all padding
+        return flags, n  # a frame without real points: all padding
     body = memoryview(value)[_HEADER.size :]
-    xyz = np.frombuffer(_blosc().decode(body[:first]), np.float32, 3 * n).reshape(3, n)
-    if flags & PREDICTED:
-        if base is None or pose is None:
-            raise ValueError("a frame stored against its base cloud, read without it")
-        xyz = xyz.view(np.uint32) ^ np.ascontiguousarray(predict(base[:n, :3], pose).T).view(np.uint32)
-        xyz = xyz.view(np.float32)
-    out[:n, :3] = xyz.T
-    if flags & RGB_SAME:
-        out[:n, 3:] = base[:n, 3:]
-        return
-    rgb_type = np.uint8 if flags & RGB_U8 else np.float32
-    out[:n, 3:] = np.frombuffer(_blosc().decode(body[first:]), rgb_type, 3 * n).reshape(3, n).T
+    out[:n, :3] = np.frombuffer(_blosc().decode(body[:first]), np.float32, 3 * n).reshape(3, n).T
+    if not flags & RGB_SAME:
+        rgb_type = np.uint8 if flags & RGB_U8 else np.float32
+        out[:n, 3:] = np.frombuffer(_blosc().decode(body[first:]), rgb_type, 3 * n).reshape(3, n).T
+    return flags, n
 
 
 def decode(
@@ -158,12 +160,21 @@ def decode(
     out = np.zeros((len(column), points, CHANNELS), np.float32)
     chunks = column.chunks if isinstance(column, pa.ChunkedArray) else [column]
     values = (value.as_buffer() for chunk in chunks for value in chunk)
+    flags, ns = (
+        np.array([_decode_frame(v, points, out[row]) for row, v in enumerate(values)]).reshape(-1, 2).T
+    )
+    rows = np.flatnonzero(flags & PREDICTED)
+    if len(rows) == 0:
+        return out
     if relative is None:
-        for row, value in enumerate(values):
-            decode_frame(value, points, out[row])
-    else:
-        for row, value in enumerate(values):
-            decode_frame(value, points, out[row], relative[0][row], relative[1][row])
+        raise ValueError("frames stored against their base cloud, read without it")
+    base, poses = relative
+    real = np.arange(points)[None, :, None] < ns[rows, None, None]
+    bits = out[rows, :, :3].view(np.uint32)
+    bits ^= np.where(real, predict(base[rows, :, :3], poses[rows]).view(np.uint32), np.uint32(0))
+    out[rows, :, :3] = bits.view(np.float32)
+    same = (flags[rows] & RGB_SAME).astype(bool)
+    out[rows[same], :, 3:] = np.where(real[same], base[rows[same], :, 3:], np.float32(0))
     return out
 
 
