@@ -83,8 +83,12 @@ def predict(base_xyz: np.ndarray, poses: np.ndarray) -> np.ndarray:
 
 
 def is_encoded(field: pa.Field) -> bool:
-    """Whether ``field`` is a cloud column in this layout (not a fixed-size list of floats)."""
-    return (field.metadata or {}).get(CODEC_KEY) == CODEC
+    """Whether ``field`` is a cloud column in this layout (not a fixed-size list of floats); a column
+    of another codec (a newer UMIGen's) is a ValueError naming it."""
+    codec = (field.metadata or {}).get(CODEC_KEY)
+    if codec is not None and codec != CODEC:
+        raise ValueError(f"{field.name}: stored as {codec.decode()}, this version reads {CODEC.decode()}")
+    return codec is not None
 
 
 def field_points(field: pa.Field) -> int:
