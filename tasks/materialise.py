@@ -27,21 +27,21 @@ from umigen.generation.synthesize import generated_episode_id
 
 
 def of_specs(names: list[str] | None) -> Replaces | None:
-    """Which stored episodes a run of the specs ``names`` replaces: those a spec of one of these names
-    generated (``EpisodeMeta.spec_name``; one written before episodes named their spec: when its id
-    is the one that spec gives its source, placement and perturbation). None: no spec, none."""
+    """Which stored episodes a run of the specs ``names`` replaces: those one of these specs generated,
+    the episode naming that spec (``EpisodeMeta.spec_name``; or none, when written before episodes
+    named their spec) and bearing the id the spec gives its source, placement and perturbation (an
+    episode copied under another id stays). None: no spec, none."""
     if not names:
         return None
 
     def replaces(meta: EpisodeMeta) -> bool:
-        if meta.spec_name is not None:
-            return meta.spec_name in names
         lin = meta.lineage
         if not lin.generated or lin.source_episode_id is None or lin.placement_id is None:
             return False
         pert = lin.perturbation_id or 0
         return any(
-            meta.episode_id == generated_episode_id(n, lin.source_episode_id, lin.placement_id, pert)
+            meta.spec_name in (None, n)
+            and meta.episode_id == generated_episode_id(n, lin.source_episode_id, lin.placement_id, pert)
             for n in names
         )
 

@@ -268,6 +268,8 @@ def test_each_task_run_logs_in_a_line_what_it_did(first_run):
     )
     assert any(re.fullmatch(r"toy-0-p\d+: 9 episodes, [\d,]+ frames, \d+\.\d s", m) for m in messages)
     assert any(
-        re.fullmatch(rf".*/ds@1 \(tag toy-\w+\): {n} episodes written, 0 unchanged, [\d,]+ frame rows", m)
+        re.fullmatch(
+            rf".*/ds@1 \(tag toy-\w+\): {n} episodes written, 0 unchanged, 0 deleted, [\d,]+ frame rows", m
+        )
         for m in messages
     )
