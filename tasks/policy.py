@@ -113,7 +113,7 @@ def check_out_dir(config: TrainConfig) -> None:
     saved = json.loads((last / "pretrained_model" / "train_config.json").read_text())
     with contextlib.suppress(InputError, FileNotFoundError):  # a dataset gone since: named as saved
         saved["dataset"] = pinned(saved["dataset"])
-    mine = config.model_dump(mode="json") | {"dataset": pinned(config.dataset)}
+    mine: dict[str, Any] = {**config.model_dump(mode="json"), "dataset": pinned(config.dataset)}
     points = mine["policy"]["points"]
     if points.get("source_points") is None:  # training fills it from the dataset (compared above)
         points["source_points"] = saved.get("policy", {}).get("points", {}).get("source_points")
