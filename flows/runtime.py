@@ -58,7 +58,15 @@ def configure_prefect(verbose: bool) -> None:
             continue
         os.environ.setdefault(key, value)
     for name in QUIET_LOGGERS:
-        logging.getLogger(name).disabled = not verbose
+        logger = logging.getLogger(name)
+        logger.removeFilter(_drop)
+        if not verbose:
+            logger.addFilter(_drop)  # a filter: logging.config (Prefect's) re-enables disabled loggers
+
+
+def _drop(record: logging.LogRecord) -> bool:
+    """A logging filter that lets nothing through."""
+    return False
 
 
 def _free_port() -> int:

@@ -523,17 +523,22 @@ def test_sim_collect_train_and_eval_from_the_command_line(prefect_api, tmp_path)
 
 def test_robosuite_s_console_logger_is_off_unless_verbose():
     import logging
+    import logging.config
 
     from flows.runtime import QUIET_LOGGERS, configure_prefect
 
     logger, environ = logging.getLogger(QUIET_LOGGERS[0]), dict(os.environ)
+    record = logger.makeRecord(
+        logger.name, logging.WARNING, "robosuite", 1, "No private macro file", (), None
+    )
     try:
         configure_prefect(verbose=False)
-        assert logger.disabled
+        logging.config.dictConfig({"version": 1, "disable_existing_loggers": False})  # as Prefect does
+        assert not logger.filter(record)
         configure_prefect(verbose=True)
-        assert not logger.disabled
+        assert logger.filter(record)
     finally:
-        logger.disabled = False
+        configure_prefect(verbose=True)
         os.environ.clear()
         os.environ.update(environ)
 
