@@ -38,8 +38,12 @@ data_app = typer.Typer(
     no_args_is_help=True,
 )
 sim_app = typer.Typer(help="Simulation: scripted-expert episodes.", no_args_is_help=True)
+policy_app = typer.Typer(help="Trained policies: export for inference.", no_args_is_help=True)
+cache_app = typer.Typer(help="Cached task results: clean.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
 app.add_typer(sim_app, name="sim")
+app.add_typer(policy_app, name="policy")
+app.add_typer(cache_app, name="cache")
 app.add_typer(experiment_app, name="experiment")
 app.add_typer(viz_app, name="viz")
 cli_data.register(data_app)
@@ -167,11 +171,18 @@ def generate(
     """Generate demos from spec(s) and materialise them as one tagged dataset version."""
     session = Session(verbose)
     with user_errors():
-        from tasks.checks import check_dataset_uri, check_distinct, check_spec, check_tag_free
+        from tasks.checks import (
+            check_dataset_uri,
+            check_distinct,
+            check_points,
+            check_spec,
+            check_tag_free,
+        )
 
         check_dataset_uri(out)
         check_tag_free(out, tag)
         check_distinct(specs, [check_spec(s) for s in specs], "name")  # name + source name the ids
+        check_points(out, specs)
         from flows.generate import generate as generate_flow
         from flows.models import GenerateParams
 
@@ -187,7 +198,8 @@ def generate(
             r = flow(params)
     typer.echo(
         f"{r.dataset}@{r.version} (tag {r.tag}): {r.episodes} episodes, {r.written} written, "
-        f"{r.unchanged} unchanged; {r.branches - r.cached_branches} of {r.branches} branches computed"
+        f"{r.unchanged} unchanged, {r.deleted} deleted; {r.branches - r.cached_branches} of {r.branches} "
+        f"branches computed; the version holds {r.holds()}"
     )
 
 
@@ -206,10 +218,14 @@ def train(
     lr: Annotated[float, typer.Option(help="peak learning rate (AdamW, cosine decay)")] = 1e-4,
     device: Annotated[str, typer.Option(help="cpu | cuda | cuda:N")] = "cpu",
     seed: int = 42,
+    resume: Annotated[
+        bool, typer.Option(help="continue the run in --out (its dataset version and config must match)")
+    ] = False,
     results: Results = None,
     verbose: Verbose = False,
 ) -> None:
-    """Train a 3D diffusion policy (umigen.policy) on a dataset version."""
+    """Train a 3D diffusion policy (umigen.policy) on a dataset version. An --out that holds
+    checkpoints is refused unless --resume continues the same run."""
     from tasks.optional import require
 
     # glibc tuned for DP3's activations: faster CPU steps (docs/performance.md)
@@ -218,8 +234,10 @@ def train(
     with user_errors():
         from flows.models import TrainEvalParams
         from flows.train_eval import train_eval
-        from tasks.policy import train_config
+        from tasks.checks import check_dataset_ref
+        from tasks.policy import check_out_dir, train_config
 
+        check_dataset_ref(dataset)
         cfg = train_config(
             dataset,
             out,
@@ -232,8 +250,10 @@ def train(
             batch_size=batch_size,
             seed=seed,
             device=device,
+            resume=resume,
             progress=sys.stderr.isatty(),
         )
+        check_out_dir(cfg)
         session.ready()
         r = train_eval(TrainEvalParams(train=cfg, results=results))
     typer.echo(f"checkpoint: {r.checkpoint}")
@@ -333,8 +353,42 @@ def sim_collect(
             results=results,
         )
         session.ready()
-        r = flow(params)
+        with Progress().shown():
+            r = flow(params)
     typer.echo(f"{r.dataset}@{r.version} (tag {r.tag}): {len(r.episode_ids)} episodes ({r.written} written)")
+
+
+@policy_app.command("export")
+def policy_export(
+    checkpoint: Annotated[Path, typer.Argument(help="a training run's --out, or one of its checkpoints")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="folder to write (what umigen eval loads)")],
+) -> None:
+    """Export a checkpoint for inference: its config and EMA weights, without the training state
+    (optimizer moments and raw weights)."""
+    with user_errors():
+        from tasks.optional import require
+
+        source = require("umigen.policy.checkpoint", "resolve_checkpoint", "policy")(checkpoint)
+        written = require("umigen.policy.checkpoint", "export_pretrained", "policy")(checkpoint, out)
+
+    def mb(folder: Path) -> float:
+        return sum(f.stat().st_size for f in folder.rglob("*") if f.is_file()) / 1e6
+
+    typer.echo(
+        f"{written}: {mb(written):.1f} MB (the checkpoint {source.parent}: {mb(source.parent):.1f} MB)"
+    )
+
+
+@cache_app.command("clean")
+def cache_clean(results: Results = None) -> None:
+    """Remove every cached task result (the next runs compute again; datasets are left alone)."""
+    from tasks.caching import clean, results_dir
+
+    done = clean(results)
+    typer.echo(
+        f"{results_dir(results)}: {done.results} results and {done.keys} records removed, "
+        f"{done.bytes / 1e6:.1f} MB freed"
+    )
 
 
 @app.command()
@@ -410,7 +464,8 @@ def pipeline(
     g = r.generated
     typer.echo(f"collected: {r.collected.dataset}@{r.collected.version} (tag {r.collected.tag})")
     typer.echo(
-        f"generated: {g.dataset}@{g.version} (tag {g.tag}): {g.episodes} episodes, {g.written} written"
+        f"generated: {g.dataset}@{g.version} (tag {g.tag}): {g.episodes} episodes, {g.written} written; "
+        f"the version holds {g.holds()}"
     )
     if r.trained is not None:
         typer.echo(f"checkpoint: {r.trained.checkpoint}")

@@ -39,6 +39,8 @@ VERBS = [
     ["calibrate"],
     ["record"],
     ["deploy"],
+    ["policy", "export"],
+    ["cache", "clean"],
     *[["data", v] for v in ("versions", "tags", "show", "diff", "export", "restore", "check")],
 ]
 
@@ -221,7 +223,25 @@ BAD = {
         ["ingest", "{no_cal}", "--out", "{out}"],
         "{no_cal}/calibration.yaml: <file>: no calibration",
     ),
-    "dataset-missing": (["data", "show", "{out}"], "{out}/episodes.lance: version latest: "),
+    "dataset-missing": (["data", "show", "{out}"], "{out}: <file>: no dataset (folder not found)"),
+    "train-missing-version": (
+        ["train", "--dataset", "{root}/src@7", "--out", "{out}"],
+        "{root}/src: version: no version 7 (versions 1–3; tags: old, sources)",
+    ),
+    "train-missing-tag": (
+        ["train", "--dataset", "{root}/src@kiwi", "--out", "{out}"],
+        "{root}/src: version: no tag kiwi (versions 1–3; tags: old, sources)",
+    ),
+    "train-on-a-session-folder": (
+        ["train", "--dataset", "{session}", "--out", "{out}"],
+        "{session}: <file>: a session folder, not a dataset: ingest it first "
+        "(umigen ingest {session} --out URI)",
+    ),
+    "point-count-clash": (
+        ["generate", "{root}/t.yaml", "--out", "{root}/src"],
+        "{root}/t.yaml: points: 256 points per frame, the dataset {root}/src holds 600: "
+        "one dataset holds one point count",
+    ),
     "export-episode": (
         ["data", "export", "{root}/src", "{root}/x.zarr", "--episode", "zz"],
         "{root}/src: --episode: ",
@@ -269,7 +289,7 @@ BAD = {
     ),
     "diff-missing-version": (
         ["data", "diff", "{root}/src", "1", "99"],
-        "{root}/src/frames.lance: version 99: ",
+        "{root}/src: version: no version 99 (versions 1–3; tags: old, sources)",
     ),
     "pipeline-spec-alone": (
         ["pipeline", "--spec", "{root}/t.yaml", "--work-dir", "{out}"],
@@ -488,6 +508,7 @@ def test_sim_collect_train_and_eval_from_the_command_line(prefect_api, tmp_path)
     r = umigen(*collect, "--points", "128", "--tag", "demo", env=env)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(f"{data}@1 (tag demo): 1 episodes")
+    assert "robosuite" not in r.stderr and "Finished in state" not in r.stderr  # quiet unless --verbose
     train = ["train", "--dataset", f"{data}@demo", "--out", str(run), "--obs", "wrist", "--frame", "base"]
     r = umigen(*train, "--steps", "2", "--batch-size", "4", env=env)
     assert r.returncode == 0, r.stderr
@@ -498,6 +519,28 @@ def test_sim_collect_train_and_eval_from_the_command_line(prefect_api, tmp_path)
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[:2] == ["| Task | Panda | UR5e |", "|---|---|---|"]
     assert r.stdout.splitlines()[2].startswith("| Lift | ") and r.stdout.count("/1") == 2
+
+
+def test_robosuite_s_console_logger_is_off_unless_verbose():
+    import logging
+    import logging.config
+
+    from flows.runtime import QUIET_LOGGERS, configure_prefect
+
+    logger, environ = logging.getLogger(QUIET_LOGGERS[0]), dict(os.environ)
+    record = logger.makeRecord(
+        logger.name, logging.WARNING, "robosuite", 1, "No private macro file", (), None
+    )
+    try:
+        configure_prefect(verbose=False)
+        logging.config.dictConfig({"version": 1, "disable_existing_loggers": False})  # as Prefect does
+        assert not logger.filter(record)
+        configure_prefect(verbose=True)
+        assert logger.filter(record)
+    finally:
+        configure_prefect(verbose=True)
+        os.environ.clear()
+        os.environ.update(environ)
 
 
 def test_a_failing_command_prints_only_its_error_line_and_a_passing_one_its_warnings_one_line_each(capsys):

@@ -147,6 +147,40 @@ def test_an_episode_rewritten_shorter_keeps_only_its_new_frames(tmp_path):
     np.testing.assert_array_equal(read_episode(uri, "a").point_cloud, shorter.point_cloud)
 
 
+def _of(owner: str):
+    return lambda meta: meta.spec_name == owner
+
+
+def _owned(eid: str, owner: str, seed: int = 0) -> Episode:
+    ep = make_episode(eid, seed=seed)
+    return Episode(**{**ep.__dict__, "meta": ep.meta.model_copy(update={"spec_name": owner})})
+
+
+def test_a_write_that_replaces_its_own_episodes_deletes_those_it_no_longer_brings_in_one_commit(tmp_path):
+    uri = str(tmp_path)
+    materialise(uri, [_owned("a1", "a"), _owned("a2", "a"), _owned("b1", "b"), make_episode("rec")])
+    r = materialise(uri, [_owned("a1", "a", seed=1)], replaces=_of("a"))
+    assert list_episode_ids(uri) == ["a1", "b1", "rec"]
+    assert sorted(set(open_frames(uri).to_table(columns=["episode_id"])["episode_id"].to_pylist())) == [
+        "a1",
+        "b1",
+        "rec",
+    ]
+    assert (r.episodes_written, r.episodes_deleted, r.frames_version) == (1, 1, 2)
+    assert [v.version for v in list_versions(uri)] == [1, 2]
+    assert sorted(diff_versions(uri, 1, 2).removed) == ["a2"]
+
+
+def test_a_write_that_only_deletes_replaced_episodes_is_one_version_and_its_rerun_none(tmp_path):
+    uri = str(tmp_path)
+    materialise(uri, [_owned("a1", "a"), _owned("a2", "a"), _owned("b1", "b")])
+    r = materialise(uri, [_owned("a1", "a")], replaces=_of("a"))
+    assert (r.episodes_written, r.episodes_unchanged, r.episodes_deleted) == (0, 1, 1)
+    assert list_episode_ids(uri) == ["a1", "b1"] and open_frames(uri).count_rows() == 2 * 5
+    again = materialise(uri, [_owned("a1", "a")], replaces=_of("a"))
+    assert again.episodes_deleted == 0 and [v.version for v in list_versions(uri)] == [1, 2]
+
+
 def test_a_default_tag_that_is_taken_gets_the_first_free_suffix(tmp_path):
     uri = str(tmp_path)
     assert materialise(uri, [make_episode("a")], default_tag="gen").tag == "gen"
@@ -161,12 +195,16 @@ def test_a_default_tag_that_is_taken_gets_the_first_free_suffix(tmp_path):
 def test_episodes_of_another_layout_are_refused_before_anything_is_written(tmp_path):
     uri = str(tmp_path)
     with pytest.raises(
-        InputError, match=r"point_cloud: episode 'b' holds fixed_size_list<item: float>\[48\]"
+        InputError,
+        match=r"point_cloud: episode 'b' holds 8 points per frame, episode 'a' 16 points per frame: "
+        "one dataset holds one point count",
     ):
         materialise(uri, [make_episode("a", N=16), make_episode("b", N=8)])
     assert not (tmp_path / "frames.lance").exists()
     materialise(uri, [make_episode("a", N=16)])
-    with pytest.raises(InputError, match=r"point_cloud: episode 'b' holds .*, the dataset"):
+    with pytest.raises(
+        InputError, match=r"point_cloud: episode 'b' holds 8 points per frame, the dataset 16 points"
+    ):
         materialise(uri, [make_episode("b", N=8)])
     plain = make_episode("c", seed=2)
     plain.extras["labels"] = np.zeros((5, 16, 6), np.float32)
@@ -233,3 +271,44 @@ def test_dataset_refs_parse_versions_and_tags():
     assert DatasetRef.parse("runs/ds@3") == DatasetRef("runs/ds", 3)
     assert DatasetRef.parse("runs/ds@gen") == DatasetRef("runs/ds", "gen")
     assert DatasetRef.parse("s3://b/p") == DatasetRef("s3://b/p")
+
+
+def _padded(eid: str, real: int = 10, N: int = 16, seed: int = 0) -> Episode:
+    """An episode whose frames hold ``real`` points then zero padding, rgb whole numbers 0–255."""
+    ep = make_episode(eid, N=N, seed=seed)
+    cloud = np.zeros_like(ep.point_cloud)
+    cloud[:, :real, :3] = ep.point_cloud[:, :real, :3]
+    cloud[:, :real, 3:] = np.round(np.clip(np.abs(ep.point_cloud[:, :real, 3:]) * 80, 0, 255))
+    cam = cloud.copy()
+    cam[:, :real, :3] += 0.5
+    counts = np.full(ep.length, real, np.int32)
+    return Episode(**{**ep.__dict__, "point_cloud": cloud, "point_cloud_cam": cam, "point_count": counts})
+
+
+def test_clouds_are_stored_one_compressed_frame_per_row_and_read_back_bit_for_bit(tmp_path):
+    odd = make_episode("odd", seed=3)  # no padding, rgb not whole numbers, a -0.0 in it
+    odd.point_cloud[0, 0, 3] = -0.0
+    empty = _padded("empty")  # a frame without real points, as VAO can leave
+    empty.point_cloud[1], empty.point_cloud_cam[1], empty.point_count[1] = 0.0, 0.0, 0
+    eps = [_padded("a"), odd, empty]
+    materialise(str(tmp_path), eps)
+    field = open_frames(str(tmp_path)).schema.field("point_cloud")
+    assert field.type == pa.binary() and field.metadata[b"umigen.points"] == b"16"
+    for ep, back in zip(eps, read_episodes(str(tmp_path), ["a", "odd", "empty"]), strict=True):
+        for name in ("point_cloud", "point_cloud_cam"):
+            assert getattr(back, name).tobytes() == getattr(ep, name).tobytes(), (ep.meta.episode_id, name)
+    stored = open_frames(str(tmp_path)).to_table(columns=["point_cloud"], filter="episode_id = 'a'")
+    assert max(len(v.as_py()) for v in stored["point_cloud"]) < 10 * 24  # 10 real points of 16, compressed
+
+
+def test_a_dataset_written_with_fixed_size_clouds_keeps_its_layout(tmp_path):
+    from storage.arrow_codec import EPISODES_SCHEMA, episode_row
+
+    uri, old = str(tmp_path), _padded("old")
+    lance.write_dataset(frames_table(old, compact=False), f"{uri}/frames.lance")
+    row = episode_row(old, None, 1, "0" * 64)
+    lance.write_dataset(pa.Table.from_pylist([row], schema=EPISODES_SCHEMA), f"{uri}/episodes.lance")
+    materialise(uri, [_padded("new", seed=1)])
+    assert pa.types.is_fixed_size_list(open_frames(uri).schema.field("point_cloud").type)
+    for ep in (old, _padded("new", seed=1)):
+        np.testing.assert_array_equal(read_episode(uri, ep.meta.episode_id).point_cloud, ep.point_cloud)

@@ -83,6 +83,20 @@ def test_a_commit_hashes_each_episode_once_for_its_key_and_its_write(
     assert written.episodes_written == 2 and sorted(calls) == sorted(e.meta.episode_id for e in episodes)
 
 
+def test_cache_clean_removes_every_result_and_the_next_commit_runs_again(session, tmp_path, prefect_api):
+    from tasks.caching import clean
+
+    episodes = [ingest_session.fn(session, None, OPTIONS)]
+    results, uri = tmp_path / "results", str(tmp_path / "ds")
+    assert not commit_episodes(results, uri, episodes, tag="c").cached
+    assert commit_episodes(results, uri, episodes, tag="c").cached
+    done = clean(results)
+    assert done.results >= 1 and done.keys >= 1 and done.bytes > 0
+    assert not (results / "results").exists() and not (results / "keys").exists()
+    again = commit_episodes(results, uri, episodes, tag="c")
+    assert not again.cached and again.result.episodes_written == 0  # ran again; the dataset held them
+
+
 def test_the_example_spec_fits_its_session_and_follows_the_kiwi_protocol(session, tmp_path):
     ep = ingest_session.fn(session, None, OPTIONS)
     uri = str(tmp_path / "ds")
@@ -108,3 +122,30 @@ def test_missing_optional_parts_raise_a_clear_error(monkeypatch):
         train_config("ds", Path("unused"), "dp3")
     with pytest.raises(UnavailableError, match=r"umigen\.policy\.evaluate"):
         evaluate_policy.fn(None, ["lift"], ["Panda"], 1)
+
+
+SIM_PROGRESS = """
+import json
+from tasks.progress import listening
+from tasks.sim import collect_expert
+seen = []
+with listening(lambda step, done, total: seen.append([step, done, total])):
+    collect_expert.fn("Lift", "Panda", 1, points=128)
+print(json.dumps(seen))
+"""
+
+
+def test_sim_collect_reports_its_progress_after_each_attempt():
+    """In a fresh interpreter: a process holds one rendering environment."""
+    import json
+    import subprocess
+
+    from tests.flows.support import ROOT
+
+    r = subprocess.run(
+        [sys.executable, "-c", SIM_PROGRESS], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    seen = json.loads(r.stdout.strip().splitlines()[-1])
+    assert seen and seen[-1] == ["sim collect Lift/Panda", 1, 1]
+    assert all(total == 1 and done in (0, 1) for _, done, total in seen)

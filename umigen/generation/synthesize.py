@@ -140,12 +140,19 @@ class GeneratedArrays:
         )
 
 
+def generated_episode_id(spec_name: str, source_id: str, placement_id: int, perturbation_id: int) -> str:
+    """The id of the episode spec ``spec_name`` generates from source episode ``source_id``."""
+    return f"{spec_name}-{source_id}-p{placement_id:03d}-q{perturbation_id}"
+
+
 def generated_meta(
     spec: GenerationSpec, source: Episode, variant: Variant, offsets: dict[str, Offset], spec_hash: str | None
 ) -> EpisodeMeta:
     """The meta of ``source``'s episode generated for ``variant`` (its objects moved by ``offsets``)."""
     return EpisodeMeta(
-        episode_id=f"{spec.name}-{source.meta.episode_id}-p{variant.placement_id:03d}-q{variant.perturbation_id}",
+        episode_id=generated_episode_id(
+            spec.name, source.meta.episode_id, variant.placement_id, variant.perturbation_id
+        ),
         task=source.meta.task,
         embodiment=source.meta.embodiment,
         source=source.meta.source,
@@ -159,6 +166,7 @@ def generated_meta(
         intrinsics=vao_intrinsics(spec, source),
         T_ee_cam=_ee_cam(spec, source.meta.T_ee_cam),
         spec_hash=spec_hash,
+        spec_name=spec.name,
         placement={k: list(val) for k, val in offsets.items()},
     )
 

@@ -2,7 +2,8 @@
 
 ``frames.lance`` under the dataset URI holds one row per frame. The policy's cloud column is chosen by
 ``(camera, frame)`` (``constants.POINT_COLUMNS``: ``point_cloud``, ``wrist_view_cam`` or
-``point_cloud_cam``, ``front_point_cloud``), each ``fixed_size_list<float32>[M*6]`` (xyz + rgb 0–255),
+``point_cloud_cam``, ``front_point_cloud``), each M points of xyz + rgb 0–255 per frame, compressed
+(``schemas.cloud_column``) or a ``fixed_size_list<float32>[M*6]``,
 with its optional count column (``constants.COUNT_COLUMNS``: how many leading points are real);
 ``agent_pos`` and ``action`` are ``list<float32>``.
 
@@ -23,7 +24,7 @@ import numpy as np
 import pyarrow as pa
 import torch
 
-from schemas import InputError
+from schemas import InputError, cloud_column
 from schemas.policy import DiffusionPolicyConfig, TrainConfig
 from umigen.policy.common.points import CloudProcessor
 from umigen.policy.constants import (
@@ -36,7 +37,6 @@ from umigen.policy.constants import (
     OBS_POINTS,
     OBS_STATE,
     POINT_COLUMNS,
-    RAW_POINT_CHANNELS,
 )
 from umigen.policy.windows import BatchSampler, sequence_windows
 
@@ -87,11 +87,12 @@ def _list_column(table: pa.Table, name: str, path: str) -> np.ndarray:
 
 
 def _clouds(table: pa.Table, name: str, path: str) -> tuple[np.ndarray, np.ndarray | None]:
-    """A fixed_size_list<float32>[M*6] column → ((rows, M, 6) float32, point counts (rows,) or None)."""
+    """A cloud column, stored compact (``schemas.cloud_column``) or as fixed_size_list<float32>[M*6]
+    → ((rows, M, 6) float32, point counts (rows,) or None)."""
     col = table.column(name).combine_chunks()
     if col.null_count:
         raise InputError(path, name, f"{col.null_count} of the selected rows are null")
-    clouds = col.flatten().to_numpy().reshape(len(col), -1, RAW_POINT_CHANNELS)
+    clouds = cloud_column.read(table, name)
     count_name = COUNT_COLUMNS.get(name)
     if count_name not in table.column_names:
         return clouds, None
@@ -150,7 +151,7 @@ class TrainingData:
         self.seed = config.seed
         self.n_obs = policy.n_obs_steps
         self.index = read_index(self.ds, self.path, config.episodes)
-        self.source_points = self.ds.schema.field(self.column).type.list_size // RAW_POINT_CHANNELS
+        self.source_points = cloud_column.field_points(self.ds.schema.field(self.column))
         rows = self._take(self.index.rows, [OBS_STATE, ACTION])
         self.state = _list_column(rows, OBS_STATE, self.path)
         self.action = _list_column(rows, ACTION, self.path)
@@ -165,6 +166,7 @@ class TrainingData:
         self.sampler = BatchSampler(len(self.windows), config.batch_size, config.seed)
         count = COUNT_COLUMNS.get(self.column)
         self.cloud_columns = [self.column, count] if count in self.ds.schema.names else [self.column]
+        self.cloud_columns += cloud_column.relative_to(self.ds.schema.field(self.column)) or ()
         self.points, self.kept = self._load_clouds() if config.loader == "memory" else (None, None)
 
     def _check_dims(self, policy: DiffusionPolicyConfig) -> None:
