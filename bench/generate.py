@@ -1,141 +1,198 @@
-"""Generation speed against DemoGen on the same input (flower: 3 sources × 16 = 48 demos, 4,976 frames).
+"""Generation speed beside DemoGen's own generator, measured side by side in one run.
 
-DemoGen's figures, measured on this machine with its own generator (``demogen.py``): the generation
-loop takes about 13 ms per demo (≈ 8,000 frames/s) and writing its zarr + hdf5 output about 70 ms more
-per demo (≈ 1,200 frames/s end to end). Printed here: frames/s of UMIGen's loop alone and end to end
-into Lance, VAO off, with the ratios to those figures; and ms per frame with VAO on (20k points in →
-1024 out; plain and zbuffer; exact FPS vs FPS after a voxel thinning shared by every variant), with the
-voxel sampler's quality as its coverage radius relative to exact FPS.
+VAO off, on DemoGen's flower job (3 sources × 16 placements = 48 demos, 4,976 frames, DemoGen's
+stepwise replanning): each round runs DemoGen's ``time_demogen.py loop|e2e`` and our ``time_umigen.py
+loop|e2e`` (each a new process timing itself in-process, imports excluded; ``bench/demogen.py``),
+interleaved; printed are both medians and DemoGen's over ours (goals: loop ≥ 3×, end to end ≥ 6×).
 
-Run: ``.venv/bin/python bench/generate.py`` (medians of ``--repeats`` runs).
+VAO on (no DemoGen counterpart), on the synthetic wrist scene with 20k points per frame → 1024 and 72
+placements (as many variants as Kiwi's 8 placements × 9 perturbations): ms per generated frame for each
+sampler (``vao.sampler``) with and without z-buffer occlusion (goal ≤ 2 ms), and each sampler's quality
+without occlusion: over generated frames, its coverage radius (the farthest any visible point lies from
+the sample) relative to exact FPS's (goal within 1.1×), the visible set being the same spec's output
+with as many points as are visible.
+
+Run: ``.venv/bin/python bench/generate.py [--rounds 5] [--record]`` (``--record``: append the figures,
+commit and date to ``docs/results/bench.md``).
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
+import typing
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
-from storage import materialise
-from tests.generation.demogen_reference import DATA, demogen_spec
+from bench import demogen
+from bench.record import Figure, interleaved, machine, record
+from schemas.generation import VaoSpec
 from tests.generation.synthetic import INTRINSICS, T_EE_CAM, synthetic_episode, synthetic_spec
-from umigen.generation import expand_variants, load_job
+from umigen.generation import expand_variants, generate_variants
 from umigen.generation.annotate import annotation_from_spec
 from umigen.generation.sources import source_episode
-from umigen.generation.synthesize import generate_variants
 
-DEMOGEN_LOOP_FPS = 8_000.0
-DEMOGEN_END_TO_END_FPS = 1_200.0
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+SAMPLERS = typing.get_args(VaoSpec.model_fields["sampler"].annotation)
+IN_POINTS, OUT_POINTS = 20_000, 1024
+MS_PER_FRAME_GOAL = 2.0
+COVERAGE_GOAL = 1.1
 
 
-def bench_vao_off(repeats: int) -> None:
-    job = load_job(DATA / "flower_spec.json", demogen_spec("flower", "linear"))
-    frames = sum(s.episode.length for s in job.sources) * len(job.variants)
-
-    def loop():
-        return [e for i in range(len(job.sources)) for e in job.generate(i)]
-
-    loop()
-    t_loop = median_time(loop, repeats)
-
-    def end_to_end():
-        with tempfile.TemporaryDirectory() as d:
-            j = load_job(DATA / "flower_spec.json", demogen_spec("flower", "linear"))
-            materialise(d, [e for i in range(len(j.sources)) for e in j.generate(i)], tag="bench")
-
-    t_e2e = median_time(end_to_end, repeats)
-    print(f"VAO off, flower, {len(job.variants) * len(job.sources)} demos, {frames} frames")
-    print(
-        f"  loop alone : {frames / t_loop:9.0f} frames/s  ({t_loop * 1e3:.0f} ms)  ×{frames / t_loop / DEMOGEN_LOOP_FPS:.1f} DemoGen's loop"
-    )
-    print(
-        f"  end to end : {frames / t_e2e:9.0f} frames/s  ({t_e2e * 1e3:.0f} ms)  ×{frames / t_e2e / DEMOGEN_END_TO_END_FPS:.1f} DemoGen's end to end (goal ×5)"
-    )
+def umigen_s(mode: str) -> float:
+    """Seconds our generator takes on flower in-process, imports excluded (``time_umigen.py``)."""
+    with tempfile.TemporaryDirectory() as cwd:
+        out = subprocess.run(
+            [sys.executable, str(ROOT / "bench" / "time_umigen.py"), mode],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+    return float(next(ln for ln in out.splitlines() if ln.startswith(f"umigen_{mode}_s")).split()[1])
 
 
-def coverage_radius(points: np.ndarray, sample: np.ndarray) -> float:
-    d, _ = cKDTree(sample).query(points)
-    return float(d.max())
+def vao_off(rounds: int) -> list[Figure]:
+    demogen.require()
+    sides = {
+        "DemoGen loop": lambda: demogen.in_process_s("loop"),
+        "UMIGen loop": lambda: umigen_s("loop"),
+        "DemoGen e2e": lambda: demogen.in_process_s("e2e"),
+        "UMIGen e2e": lambda: umigen_s("e2e"),
+    }
+    times = interleaved(rounds, sides)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print(f"VAO off, DemoGen's flower job (48 demos, 4,976 frames), medians of {rounds} interleaved rounds")
+    for k, v in times.items():
+        print(f"  {k:13s} runs: " + ", ".join(f"{t:.2f}" for t in v) + " s")
+    return [
+        Figure("VAO off: generation loop", "s", med["UMIGen loop"], med["DemoGen loop"], speedup_goal=3.0),
+        Figure("VAO off: end to end (written)", "s", med["UMIGen e2e"], med["DemoGen e2e"], speedup_goal=6.0),
+    ]
 
 
-def bench_vao_on(repeats: int, variants: int) -> None:
-    ep = synthetic_episode(points_per_frame=20_000, grid=131, cube_points=1_500)
+def wrist_job(variants: int, occlusion: str, sampler: str, points: int = OUT_POINTS):
+    """The synthetic wrist scene at ``IN_POINTS`` points per frame and a spec of ``variants``
+    placements: (source, annotation, variants, spec)."""
+    ep = synthetic_episode(points_per_frame=IN_POINTS, grid=131, cube_points=1_500)
     vao = {
         "enabled": True,
         "intrinsics": INTRINSICS.model_dump(),
         "camera": {"mount": "wrist", "T_ee_cam": T_EE_CAM.tolist()},
         "depth_range_m": [0.05, 0.6],
+        "occlusion": occlusion,
+        "sampler": sampler,
     }
     rng = np.random.default_rng(0)
     placements = [
         {"cube": [float(x), float(y), 0.0, 0.0]} for x, y in rng.uniform(-0.05, 0.05, (variants, 2))
     ]
-    print(f"VAO on, {ep.point_count[0]} points in → 1024, {variants} variants × {ep.length} frames")
-    results = {}
+    spec = synthetic_spec(vao=vao, placements=placements, points=points)
+    src = source_episode(ep, spec)
+    return src, annotation_from_spec(spec, 0, 1, src, "bench"), expand_variants(spec), spec
+
+
+def coverage_radius(points: np.ndarray, sample: np.ndarray) -> float:
+    """The farthest any of ``points`` (M, 3) lies from its nearest sample (K, 3)."""
+    d, _ = cKDTree(sample).query(points)
+    return float(d.max())
+
+
+def sample_quality(samples: dict[str, list], variants: int) -> dict[str, list[float]]:
+    """Per sampler, its coverage radius over each generated frame's visible set (occlusion none)
+    relative to exact FPS's (``samples``: sampler → its generated episodes)."""
+    src, ann, vs, spec = wrist_job(variants, "none", "exact", points=IN_POINTS)
+    visible = generate_variants(src, ann, vs, spec)
+    ratios: dict[str, list[float]] = {s: [] for s in samples if s != "exact"}
+    for b, vis_ep in enumerate(visible):
+        for t in range(vis_ep.length):
+            m = int(vis_ep.point_count[t])
+            if m <= OUT_POINTS:
+                continue
+            pts = vis_ep.point_cloud[t, :m, :3]
+            exact = samples["exact"][b]
+            r_exact = coverage_radius(pts, exact.point_cloud[t, : exact.point_count[t], :3])
+            for s in ratios:
+                ep = samples[s][b]
+                ratios[s].append(coverage_radius(pts, ep.point_cloud[t, : ep.point_count[t], :3]) / r_exact)
+    return ratios
+
+
+def timed_generation(job: tuple, out: dict[str, list], key: str) -> Callable[[], float]:
+    """A side of ``interleaved``: generate ``job`` (source, annotation, variants, spec), keep its
+    episodes in ``out[key]``, return the seconds it took."""
+
+    def run() -> float:
+        t0 = time.perf_counter()
+        out[key] = generate_variants(*job)
+        return time.perf_counter() - t0
+
+    return run
+
+
+def vao_on(rounds: int, variants: int) -> list[Figure]:
+    print(f"VAO on, {IN_POINTS} points in → {OUT_POINTS}, {variants} variants, medians of {rounds} rounds")
+    figures = []
     for occlusion in ("none", "zbuffer"):
-        for sampler in ("exact", "voxel"):
-            spec = synthetic_spec(
-                vao=vao | {"occlusion": occlusion, "sampler": sampler}, placements=placements, points=1024
+        jobs = {s: wrist_job(variants, occlusion, s) for s in SAMPLERS}
+        frames = len(jobs["exact"][2]) * jobs["exact"][0].episode.length
+        out: dict[str, list] = {}
+        times = interleaved(rounds, {s: timed_generation(jobs[s], out, s) for s in SAMPLERS})
+        # the visible set is each sampler's own under z-buffering (a thinned cloud occludes otherwise):
+        # its quality is measured on the plain crop
+        quality = sample_quality(out, variants) if occlusion == "none" else {}
+        for s in SAMPLERS:
+            ms = statistics.median(times[s]) * 1e3 / frames
+            figures.append(
+                Figure(f"VAO on ({occlusion}), sampler {s}", "ms/frame", ms, max_value=MS_PER_FRAME_GOAL)
             )
-            src = source_episode(ep, spec)
-            ann = annotation_from_spec(spec, 0, 1, src, "bench")
-            vs = expand_variants(spec)
-            out = []
-            t = median_time(lambda: out.append(generate_variants(src, ann, vs, spec)), repeats)  # noqa: B023
-            results[(occlusion, sampler)] = out[-1]
-            ms = t * 1e3 / (len(vs) * ep.length)
-            print(f"  occlusion={occlusion:7s} sampler={sampler:5s}: {ms:6.2f} ms/frame (goal ≤ 2)")
-    print(
-        f"  voxel sampler quality: coverage radius / exact FPS's = {sample_quality(ep):.2f} (median over frames; 1 = as good)"
-    )
-
-
-def sample_quality(ep, voxel_m: float = 0.004) -> float:
-    """Coverage radius of the voxel sampler's output over a frame's visible set, relative to exact FPS."""
-    from umigen.generation.vao import visible_points
-    from umigen.geometry import farthest_point_indices, invert, pose7_to_matrix, voxel_downsample_indices
-
-    ratios = []
-    for t in range(0, ep.length, 3):
-        m = ep.point_count[t]
-        xyz = ep.point_cloud[t, :m, :3].astype(np.float64)
-        T_cam_base = invert(pose7_to_matrix(ep.cam_pose[t]))
-        cam = xyz @ T_cam_base[:3, :3].T + T_cam_base[:3, 3]
-        vis = visible_points(cam, INTRINSICS, (0.05, 0.6))
-        if len(vis) <= 1024:
-            continue
-        exact = vis[farthest_point_indices(xyz[vis], 1024)]
-        keep = voxel_downsample_indices(xyz, voxel_m)
-        kvis = keep[visible_points(cam[keep], INTRINSICS, (0.05, 0.6))]
-        thinned = kvis[farthest_point_indices(xyz[kvis], 1024)]
-        ratios.append(coverage_radius(xyz[vis], xyz[thinned]) / coverage_radius(xyz[vis], xyz[exact]))
-    return float(np.median(ratios))
+            print(figures[-1].line())
+            if s in quality:
+                q = np.asarray(quality[s])
+                figures.append(
+                    Figure(
+                        f"VAO on ({occlusion}), sampler {s}: coverage / exact's",
+                        "",
+                        float(np.median(q)),
+                        max_value=COVERAGE_GOAL,
+                    )
+                )
+                print(figures[-1].line() + f"  (p90 {np.percentile(q, 90):.2f}, worst {q.max():.2f})")
+    return figures
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--variants", type=int, default=72, help="variants per source (Kiwi: 8 × 9)")
+    parser.add_argument("--record", action="store_true", help="append the figures to docs/results/bench.md")
     args = parser.parse_args()
-    bench_vao_off(args.repeats)
-    bench_vao_on(max(1, args.repeats // 2), args.variants)
+    load = machine()
+    figures = vao_off(args.rounds)
+    for f in figures:
+        print(f.line())
+    figures += vao_on(max(1, args.rounds // 2), args.variants)
+    if args.record:
+        record(
+            "Generation (bench/generate.py)",
+            f"bench/generate.py --rounds {args.rounds} --variants {args.variants}",
+            "VAO off: DemoGen's flower job (48 demos, 4,976 frames), DemoGen's own generator and ours each "
+            "in a new process timing itself, imports excluded, interleaved; VAO on: the synthetic wrist "
+            f"scene, {IN_POINTS} → {OUT_POINTS} points, {args.variants} variants, ms per generated frame and "
+            "each sampler's coverage radius relative to exact FPS (median over frames).",
+            figures,
+            args.rounds,
+            load,
+        )
 
 
 if __name__ == "__main__":

@@ -2,11 +2,13 @@
 
 Goal: ≥ 60 frames/s on one core (twice the L515's 30 fps). Also compares the farthest-point-sampling
 libraries on the same points: fpsample's QuickFPS (what UMIGen uses) vs Open3D's legacy
-``farthest_point_down_sample``. Run pinned to one core: ``taskset -c 0 .venv/bin/python bench/ingest.py``.
+``farthest_point_down_sample``. Run pinned to one core: ``taskset -c 0 .venv/bin/python bench/ingest.py
+[--record]`` (``--record``: append the figures, commit and date to ``docs/results/bench.md``).
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import sys
 import tempfile
@@ -17,11 +19,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.record import Figure, machine, record
 from storage import materialise
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.example import make_example_sessions
 from umigen.geometry import farthest_point_indices
 from umigen.io.session_folder import read_session
+
+INGEST_GOAL_FPS = 60
 
 
 def stage_times(session: Path, points: int) -> dict[str, float]:
@@ -43,10 +48,11 @@ def stage_times(session: Path, points: int) -> dict[str, float]:
     return {"frames": n, "decode": t_decode, "calibrate": t_cal, "write": t_write}
 
 
-def fps_comparison(repeats: int = 5) -> None:
+def fps_comparison(repeats: int = 5) -> list[Figure]:
     import open3d as o3d
 
     rng = np.random.default_rng(0)
+    figures = []
     for m in (5_000, 20_000, 50_000):
         pts = rng.random((m, 3))
         q, o = [], []
@@ -60,9 +66,15 @@ def fps_comparison(repeats: int = 5) -> None:
             o.append(time.perf_counter() - t0)
         qm, om = statistics.median(q) * 1e3, statistics.median(o) * 1e3
         print(f"  FPS {m:6d} → 1024: fpsample {qm:6.1f} ms   Open3D legacy {om:6.1f} ms   (×{om / qm:.1f})")
+        figures.append(Figure(f"FPS {m} → 1024 (fpsample)", "ms", qm))
+    return figures
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--record", action="store_true", help="append the figures to docs/results/bench.md")
+    args = parser.parse_args()
+    load = machine()
     with tempfile.TemporaryDirectory() as d:
         (session,) = make_example_sessions(Path(d), n_demos=1)
         runs = [stage_times(session, 4096) for _ in range(3)]
@@ -74,7 +86,19 @@ def main() -> None:
     print(
         f"  session → stored      : {n / total:6.1f} frames/s  (goal ≥ 60 on one core; ×{n / total / 30:.2f} the camera's 30 fps)"
     )
-    fps_comparison()
+    figures = [Figure("ingest: session → stored", "frames/s", n / total, min_value=INGEST_GOAL_FPS)]
+    figures += fps_comparison()
+    if args.record:
+        record(
+            "Ingest (bench/ingest.py)",
+            "taskset -c 0 bench/ingest.py",
+            f"a 640×480 depth + colour session folder of {n} frames to a stored episode of 4096 points per "
+            f"frame, median of {len(runs)} runs (goal: ≥ {INGEST_GOAL_FPS} frames/s on one core); FPS of "
+            "uniform random points.",
+            figures,
+            len(runs),
+            load,
+        )
 
 
 if __name__ == "__main__":

@@ -27,7 +27,6 @@ import argparse
 import datetime
 import json
 import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -38,6 +37,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.record import commit, write_atomic
 from tasks.sim import generate_from
 from umigen.sim import ROBOTS, collect_expert_episodes
 from umigen.sim.generation_specs import PLACED, VAO_VARIANTS, random_placements, vao_variant
@@ -130,11 +130,6 @@ def recorded_pairs(args: argparse.Namespace) -> dict[str, dict]:
     return found["pairs"] if found.get("settings") == settings(args) else {}
 
 
-def commit() -> str:
-    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    return out.stdout.strip()
-
-
 def record(pairs: dict[str, dict], args: argparse.Namespace) -> None:
     """``pairs`` to the JSON record and its markdown (each written whole, then renamed over the old)."""
     doc = {"settings": settings(args), "pairs": pairs}
@@ -162,12 +157,6 @@ def record(pairs: dict[str, dict], args: argparse.Namespace) -> None:
         + table(found)
         + "\n```\n",
     )
-
-
-def write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def main() -> None:

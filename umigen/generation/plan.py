@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from schemas.annotation import Annotation
 from schemas.generation import ReplanStyle
@@ -119,15 +119,25 @@ def robot_motions(
                 if at_start:
                     plan = np.concatenate([start[:, None], plan], axis=1)
                 frac = (np.arange(e - s) + 1 - at_start) / max(n, 1)
-            for b in range(B):
-                ends = Rotation.from_matrix(np.stack([prev[b, :3, :3], nxt[b, :3, :3]]))
-                rot = Slerp([0.0, 1.0], ends)(frac).as_matrix()
-                R[b, s:e, :3, :3] = rot
-                R[b, s:e, :3, 3] = plan[b] - np.einsum("nij,nj->ni", rot, T_ee[s:e, :3, 3])
+            rot = slerp(prev[:, :3, :3], nxt[:, :3, :3], frac)
+            R[:, s:e, :3, :3] = rot
+            R[:, s:e, :3, 3] = plan - np.einsum("bnij,nj->bni", rot, T_ee[s:e, :3, 3])
             R[:, s:e, 3, 3] = 1.0
             first_motion = False
         prev = R[:, e - 1]
     return R
+
+
+def slerp(R0: np.ndarray, R1: np.ndarray, frac: np.ndarray) -> np.ndarray:
+    """(B, n, 3, 3) rotations a fraction ``frac`` (n,) of the way from ``R0`` to ``R1`` (B, 3, 3) each:
+    ``R0 · exp(frac · log(R0ᵀ R1))``, what scipy's ``Slerp`` between the two computes, for every pair
+    at once."""
+    B, n = len(R0), len(frac)
+    r0 = Rotation.from_matrix(R0)
+    step = (r0.inv() * Rotation.from_matrix(R1)).as_rotvec()
+    start = Rotation.from_matrix(np.repeat(R0, n, axis=0))
+    turn = Rotation.from_rotvec((frac[None, :, None] * step[:, None]).reshape(-1, 3))
+    return (start * turn).as_matrix().reshape(B, n, 3, 3)
 
 
 def progress(before: np.ndarray, path: np.ndarray) -> np.ndarray:

@@ -28,9 +28,8 @@ def invert(T_a_b: np.ndarray) -> np.ndarray:
 def apply(T_a_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
     """``p_a = T_a_b @ p_b`` for points ``p_b`` of shape ``(..., N, 3)`` and ``T_a_b`` of ``(..., 4, 4)``."""
     T_a_b = np.asarray(T_a_b)
-    R = T_a_b[..., None, :3, :3]
-    t = T_a_b[..., None, :3, 3]
-    return np.einsum("...ij,...j->...i", R, p_b) + t
+    # p @ R^T as one (batched) matrix product: several times faster than the equivalent einsum
+    return np.matmul(p_b, np.swapaxes(T_a_b[..., :3, :3], -1, -2)) + T_a_b[..., None, :3, 3]
 
 
 def translation(xyz: np.ndarray) -> np.ndarray:
