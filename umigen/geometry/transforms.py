@@ -28,8 +28,14 @@ def invert(T_a_b: np.ndarray) -> np.ndarray:
 def apply(T_a_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
     """``p_a = T_a_b @ p_b`` for points ``p_b`` of shape ``(..., N, 3)`` and ``T_a_b`` of ``(..., 4, 4)``."""
     T_a_b = np.asarray(T_a_b)
-    # p @ R^T as one (batched) matrix product: several times faster than the equivalent einsum
-    return np.matmul(p_b, np.swapaxes(T_a_b[..., :3, :3], -1, -2)) + T_a_b[..., None, :3, 3]
+    return rotate(T_a_b, p_b) + T_a_b[..., None, :3, 3]
+
+
+def rotate(T_a_b: np.ndarray, v_b: np.ndarray) -> np.ndarray:
+    """``v_a = R_a_b v_b``: directions (displacements) ``v_b`` of shape ``(..., N, 3)`` seen in frame
+    ``a``, for ``T_a_b`` of ``(..., 4, 4)`` (its translation does not move a direction)."""
+    # v @ R^T as one (batched) matrix product: several times faster than the equivalent einsum
+    return np.matmul(v_b, np.swapaxes(np.asarray(T_a_b)[..., :3, :3], -1, -2))
 
 
 def translation(xyz: np.ndarray) -> np.ndarray:
