@@ -7,7 +7,8 @@ interleaved; printed are both medians and DemoGen's over ours (goals: loop ≥ 3
 
 VAO on (no DemoGen counterpart), on the synthetic wrist scene with 20k points per frame → 1024 and 72
 placements (as many variants as Kiwi's 8 placements × 9 perturbations): ms per generated frame for each
-sampler (``vao.sampler``) with and without z-buffer occlusion (goal ≤ 2 ms), and each sampler's quality
+sampler (``vao.sampler``) with and without z-buffer occlusion (goal ≤ 2 ms), wall time and this
+process's CPU time (which a loaded machine inflates less), and each sampler's quality
 without occlusion: over generated frames, its coverage radius (the farthest any visible point lies from
 the sample) relative to exact FPS's (goal within 1.1×), the visible set being the same spec's output
 with as many points as are visible.
@@ -127,13 +128,16 @@ def sample_quality(samples: dict[str, list], variants: int) -> dict[str, list[fl
     return ratios
 
 
-def timed_generation(job: tuple, out: dict[str, list], key: str) -> Callable[[], float]:
+def timed_generation(
+    job: tuple, out: dict[str, list], cpu: dict[str, list[float]], key: str
+) -> Callable[[], float]:
     """A side of ``interleaved``: generate ``job`` (source, annotation, variants, spec), keep its
-    episodes in ``out[key]``, return the seconds it took."""
+    episodes in ``out[key]`` and the CPU seconds it took in ``cpu[key]``, return the wall seconds."""
 
     def run() -> float:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out[key] = generate_variants(*job)
+        cpu.setdefault(key, []).append(time.process_time() - c0)
         return time.perf_counter() - t0
 
     return run
@@ -146,15 +150,19 @@ def vao_on(rounds: int, variants: int) -> list[Figure]:
         jobs = {s: wrist_job(variants, occlusion, s) for s in SAMPLERS}
         frames = len(jobs["exact"][2]) * jobs["exact"][0].episode.length
         out: dict[str, list] = {}
-        times = interleaved(rounds, {s: timed_generation(jobs[s], out, s) for s in SAMPLERS})
+        cpu: dict[str, list[float]] = {}
+        times = interleaved(rounds, {s: timed_generation(jobs[s], out, cpu, s) for s in SAMPLERS})
         # the visible set is each sampler's own under z-buffering (a thinned cloud occludes otherwise):
         # its quality is measured on the plain crop
         quality = sample_quality(out, variants) if occlusion == "none" else {}
         for s in SAMPLERS:
             ms = statistics.median(times[s]) * 1e3 / frames
-            figures.append(
-                Figure(f"VAO on ({occlusion}), sampler {s}", "ms/frame", ms, max_value=MS_PER_FRAME_GOAL)
-            )
+            cpu_ms = statistics.median(cpu[s]) * 1e3 / frames
+            figures += [
+                Figure(f"VAO on ({occlusion}), sampler {s}", "ms/frame", ms, max_value=MS_PER_FRAME_GOAL),
+                Figure(f"VAO on ({occlusion}), sampler {s}, CPU time", "ms/frame", cpu_ms),
+            ]
+            print(figures[-2].line())
             print(figures[-1].line())
             if s in quality:
                 q = np.asarray(quality[s])

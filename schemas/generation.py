@@ -214,9 +214,11 @@ class VaoSpec(BaseModel):
     fill: Literal["none", "fused"] = Field(
         default="none", description="'fused': add what the source camera saw in other frames, if visible now"
     )
-    sampler: Literal["exact", "voxel"] = Field(
+    sampler: Literal["exact", "voxel", "ordered"] = Field(
         default="exact",
-        description="'voxel': thin each source frame once on a voxel grid shared by every variant, then FPS",
+        description="'exact': FPS on each generated frame's visible points; 'voxel': thin each source frame "
+        "once on a voxel grid shared by every variant, then FPS; 'ordered': one FPS ordering of each source "
+        "frame shared by every variant, each keeping its first visible points in that order",
     )
     voxel_m: float = Field(
         default=0.004,

@@ -64,6 +64,27 @@ def test_fewer_visible_points_than_asked_are_padded_and_counted():
     assert np.all(ep.point_cloud[t, ep.point_count[t] :] == 0.0)
 
 
+def test_the_ordered_sampler_keeps_as_many_points_of_the_view_as_exact_fps():
+    placements = [{"cube": [0.05, 0.02, 0.0, 0.3]}, {"cube": [-0.03, 0.04, 0.0, 0.0]}]
+    exact = generate(synthetic_spec(vao=VAO, placements=placements))
+    ordered = generate(synthetic_spec(vao=VAO | {"sampler": "ordered"}, placements=placements))
+    for e, o in zip(exact, ordered, strict=True):
+        assert np.all(in_view_share(o) == 1.0)
+        np.testing.assert_array_equal(o.point_count, e.point_count)
+        assert not np.array_equal(o.point_cloud, e.point_cloud)  # another sample of the same view
+
+
+def test_with_nothing_moved_and_everything_in_view_the_ordered_sampler_is_exact_fps():
+    wide = Intrinsics(width=2000, height=2000, fx=10.0, fy=10.0, cx=1000.0, cy=1000.0)
+    vao = VAO | {"intrinsics": wide.model_dump(), "depth_range_m": [0.01, 10.0]}
+    still = [{"cube": [0.0, 0.0, 0.0, 0.0], "bin": [0.0, 0.0, 0.0, 0.0]}]
+    (exact,) = generate(synthetic_spec(vao=vao, placements=still))
+    (ordered,) = generate(synthetic_spec(vao=vao | {"sampler": "ordered"}, placements=still))
+    src, _ = annotated(synthetic_spec(vao=vao, placements=still))
+    assert np.all(exact.point_count == np.minimum(256, src.episode.point_count))  # all in view
+    np.testing.assert_array_equal(ordered.point_cloud, exact.point_cloud)
+
+
 def test_zbuffer_removes_points_behind_a_nearer_surface():
     cam = Intrinsics(width=100, height=100, fx=100.0, fy=100.0, cx=49.5, cy=49.5)
     g = np.linspace(-0.2, 0.2, 60)

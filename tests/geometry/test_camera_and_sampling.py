@@ -9,7 +9,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from schemas import Intrinsics
-from umigen.geometry import deproject_depth, farthest_point_indices, project_points, visible_mask
+from umigen.geometry import (
+    deproject_depth,
+    farthest_point_indices,
+    farthest_point_order,
+    project_points,
+    visible_mask,
+)
 
 CAMERA = Intrinsics(width=64, height=48, fx=60.0, fy=58.0, cx=31.7, cy=23.2)
 
@@ -57,6 +63,24 @@ def test_fps_is_textbook_fps_from_its_first_sample(seed, n):
 
 def test_fps_of_fewer_points_than_asked_returns_them_all_in_order():
     np.testing.assert_array_equal(farthest_point_indices(np.zeros((5, 3)), 8), np.arange(5))
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 1500))
+def test_the_farthest_point_order_holds_every_point_and_begins_with_the_fps_sample(seed, n):
+    points = np.random.default_rng(seed).uniform(-0.5, 0.5, (1500, 3))
+    order = farthest_point_order(points)
+    np.testing.assert_array_equal(np.sort(order), np.arange(1500))
+    np.testing.assert_array_equal(order[:n], farthest_point_indices(points, n))
+
+
+def test_the_visible_mask_agrees_with_the_projected_pixels():
+    points = np.random.default_rng(3).uniform([-3, -3, -1], [3, 3, 5], (5000, 3))
+    uv, z = project_points(points, CAMERA)
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < CAMERA.width) & (uv[:, 1] >= 0) & (uv[:, 1] < CAMERA.height)
+    expected = (z > 0) & (z >= 0.1) & (z <= 3.5) & inside
+    assert 0 < expected.sum() < len(points)
+    np.testing.assert_array_equal(visible_mask(points, CAMERA, (0.1, 3.5)), expected)
 
 
 def coverage_radius(points: np.ndarray, sample: np.ndarray) -> float:

@@ -50,13 +50,15 @@ class FusedPart:
 class FusedScene:
     parts: list[FusedPart]
 
+    def valid(self, t: int) -> list[FusedPart]:
+        """The parts offered at generated frame ``t``."""
+        return [p for p in self.parts if p.start <= t < p.end]
+
     def at(self, t: int, M_t: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, Surfels]]:
         """The parts valid at frame ``t`` for B variants with segment motions ``M_t`` (B, S, 4, 4): per
         part, xyz (B, P, 3), rgb (P, 3) and its surfels."""
         return [
-            (apply(M_t[:, p.segment], p.points[:, :3]), p.points[:, 3:], p.surfels)
-            for p in self.parts
-            if p.start <= t < p.end
+            (apply(M_t[:, p.segment], p.points[:, :3]), p.points[:, 3:], p.surfels) for p in self.valid(t)
         ]
 
 

@@ -153,17 +153,25 @@ def segment_motions(
     return motion
 
 
-def move_points(points_base: np.ndarray, labels: np.ndarray, segment_motion: np.ndarray) -> np.ndarray:
-    """(B, T, N, 3) float64: each point ``points_base[t, n]`` ((T, N, 3), base frame) moved by its
-    segment's motion ``segment_motion[b, t, labels[t, n]]`` ((B, T, S, 4, 4))."""
-    B, T = segment_motion.shape[:2]
+def move_points(
+    points_base: np.ndarray, labels: np.ndarray, segment_motion: np.ndarray, out: np.ndarray | None = None
+) -> np.ndarray:
+    """(B, T, N, 3): each point ``points_base[t, n]`` ((T, N, 3), base frame) moved by its segment's
+    motion ``segment_motion[b, t, labels[t, n]]`` ((B, T, S, 4, 4)), in float64, then stored in ``out``
+    when given (any (B, T, N, 3) array, e.g. the xyz of float32 clouds: each point rounded once).
+
+    One variant at a time, so what is made on the way stays the size of one episode's cloud; a motion
+    with no rotation (DemoGen's placements) only adds its segment's translation."""
+    B, T, S = segment_motion.shape[:3]
+    out = np.empty((B, *points_base.shape)) if out is None else out
     p = points_base.astype(np.float64)
-    if np.allclose(segment_motion[..., :3, :3], np.eye(3), atol=0.0, rtol=0.0):
-        t_idx = np.arange(T)[:, None]
-        return p[None] + segment_motion[..., :3, 3][:, t_idx, labels]
-    out = np.empty((B, *points_base.shape))
-    for s in range(segment_motion.shape[2]):
-        tt, nn = np.nonzero(labels == s)
-        if tt.size:
-            out[:, tt, nn] = apply(segment_motion[:, tt, s], p[tt, nn, None])[..., 0, :]
+    segment_of = np.arange(T)[:, None] * S + labels  # (T, N): each point's row of the (T·S) motions
+    rotated = not np.array_equal(segment_motion[..., :3, :3], np.broadcast_to(np.eye(3), (B, T, S, 3, 3)))
+    for b in range(B):
+        if rotated:
+            motion = segment_motion[b].reshape(T * S, 4, 4)[segment_of]  # (T, N, 4, 4)
+            out[b] = apply(motion, p[..., None, :])[..., 0, :]
+        else:
+            translation = segment_motion[b, ..., :3, 3].reshape(T * S, 3)[segment_of]  # (T, N, 3)
+            np.add(p, translation, out=out[b], casting="same_kind")
     return out

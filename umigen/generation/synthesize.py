@@ -95,15 +95,16 @@ def moved_clouds(src: SourceEpisode, labels: np.ndarray, segment_motion: np.ndar
     """VAO off: every source point moved by its segment's motion ``segment_motion`` (B, T, S, 4, 4),
     farthest-point sampled to ``n`` when the source's clouds hold another number of points."""
     ep = src.episode
-    points_base = move_points(ep.point_cloud[..., :3], labels, segment_motion)
+    B, T, N = segment_motion.shape[0], ep.length, ep.num_points
     rgb = ep.point_cloud[..., 3:]
-    B, T, N = points_base.shape[:3]
     if n == N:
-        points = np.concatenate([points_base, np.broadcast_to(rgb, (B, T, N, 3))], axis=-1)
-        # C order: each episode's cloud one block (move_points leaves the variant axis innermost), which
-        # pickling, content hashing and the Arrow conversion then read without copying.
-        counts = np.broadcast_to(ep.point_count, (B, T)).astype(np.int32)
-        return Clouds(points.astype(np.float32, order="C"), counts)
+        # written in place, C order: each episode's cloud one block, which pickling, content hashing and
+        # the Arrow conversion then read without copying
+        points = np.empty((B, T, N, 6), dtype=np.float32)
+        points[..., 3:] = rgb
+        move_points(ep.point_cloud[..., :3], labels, segment_motion, out=points[..., :3])
+        return Clouds(points, np.broadcast_to(ep.point_count, (B, T)).astype(np.int32))
+    points_base = move_points(ep.point_cloud[..., :3], labels, segment_motion)
     clouds = Clouds.zeros(B, T, n)
     for b in range(B):
         for t in range(T):

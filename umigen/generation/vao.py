@@ -14,7 +14,14 @@ The paper's steps, each generated frame ``t`` of each variant, and where they ar
 4. occlusion (``occlusion: zbuffer``, the object-induced kind): also drop points hidden behind a nearer
    surface (below);
 5. sample and pad (eq. ``fps``): farthest-point sampling to N, zero-padded with the kept count reported
-   when fewer remain (``Clouds``).
+   when fewer remain (``Clouds``). ``sampler: ordered`` orders each source frame's points by FPS once
+   (``farthest_point_order``, of the points where they rest) and every variant keeps its first N
+   visible points in that order (``first_in_order``): no FPS per generated frame, a larger coverage
+   radius than exact FPS over the crop's edges (``bench/generate.py`` measures it).
+
+For the crop, a source point is seen through ``T_cam_base @ motion`` of its segment, one pass over the
+points; only the points a variant keeps are moved into the base frame (``FramePoints.base``, with the
+arithmetic of ``segments.move_points``).
 
 ``View.of`` resolves a source's camera once (intrinsics, a known pose) and is the one check of it:
 ``job.load_job`` calls it before anything is generated, ``generate_variants`` when it generates; both
@@ -50,6 +57,7 @@ from umigen.generation.sources import SourceEpisode
 from umigen.geometry import (
     apply,
     farthest_point_indices,
+    farthest_point_order,
     invert,
     point_neighbours,
     project_points,
@@ -274,11 +282,15 @@ class Clouds:
     ) -> None:
         """Cloud ``(b, t)``: farthest-point samples of the ``candidates`` (K,) among ``points_base``
         (M, 3) with colours ``rgb`` (M, 3), zero-padded past the kept count (eq. ``fps``)."""
-        n = self.points.shape[2]
-        idx = candidates[farthest_point_indices(points_base[candidates], n)]
-        self.points[b, t, : len(idx), :3] = points_base[idx]
-        self.points[b, t, : len(idx), 3:] = rgb[idx]
-        self.counts[b, t] = len(idx)
+        idx = candidates[farthest_point_indices(points_base[candidates], self.points.shape[2])]
+        self.put(b, t, points_base[idx], rgb[idx])
+
+    def put(self, b: int, t: int, points_base: np.ndarray, rgb: np.ndarray) -> None:
+        """Cloud ``(b, t)``: ``points_base`` (K, 3) with colours ``rgb`` (K, 3), K at most n, zero-padded."""
+        k = len(points_base)
+        self.points[b, t, :k, :3] = points_base
+        self.points[b, t, :k, 3:] = rgb
+        self.counts[b, t] = k
 
     def seen_from(self, b: int, T_base_cam: np.ndarray) -> np.ndarray:
         """(T, n, 6) cloud ``b`` in the camera frame at ``T_base_cam`` (T, 4, 4), padding zero."""
@@ -291,12 +303,31 @@ class Clouds:
 
 @dataclasses.dataclass(frozen=True)
 class FramePoints:
-    """``P̂_t`` of B variants at one frame: ``points_base`` (B, M, 3), ``rgb`` (M, 3), and ``surfels`` of
-    the M points when the z-buffer needs them."""
+    """``P̂_t`` of B variants at one frame, seen from their cameras: ``points_cam`` (B, M, 3), ``rgb``
+    (M, 3) and ``surfels`` of the M points when the z-buffer needs them. The first K points are the
+    source frame's ``source_xyz`` (K, 3) with segment ``labels`` (K,), moved by the variants' segment
+    motions ``motion`` (B, S, 4, 4); the rest are the fused parts' points, ``fused_base`` (B, M - K, 3)
+    already moved. Only the points a variant keeps are moved into the base frame (``base``). ``rest``
+    (M, 3): the M points where they lie in the source (the fused parts' as fused)."""
 
-    points_base: np.ndarray
+    points_cam: np.ndarray
     rgb: np.ndarray
     surfels: Surfels | None
+    rest: np.ndarray
+    source_xyz: np.ndarray
+    labels: np.ndarray
+    motion: np.ndarray
+    fused_base: np.ndarray
+
+    def base(self, b: int, idx: np.ndarray) -> np.ndarray:
+        """(len(idx), 3) float64: points ``idx`` of variant ``b`` in the base frame."""
+        K = len(self.source_xyz)
+        own, fused = idx[idx < K], idx[idx >= K]
+        moved = move_points(self.source_xyz[own][None], self.labels[own][None], self.motion[b, None, None])
+        out = np.empty((len(idx), 3))
+        out[idx < K] = moved[0, 0]
+        out[idx >= K] = self.fused_base[b, fused - K]
+        return out
 
 
 def frame_points(
@@ -304,27 +335,39 @@ def frame_points(
     src: SourceEpisode,
     labels: np.ndarray,
     segment_motion: np.ndarray,
+    T_cam_base: np.ndarray,
     fused: FusedScene | None,
     t: int,
 ) -> FramePoints:
-    """Step 2 of the module docstring at frame ``t``, for segment ``labels`` (T, N) of the source's points
-    and the variants' segment motions ``segment_motion`` (B, T, S, 4, 4)."""
+    """Step 2 of the module docstring at frame ``t``, for segment ``labels`` (T, N) of the source's points,
+    the variants' segment motions ``segment_motion`` (B, T, S, 4, 4) and their cameras ``T_cam_base``
+    (B, 4, 4) at ``t``. A source point is seen through its segment's motion and the camera at once,
+    ``T_cam_base @ motion``: one pass over the points per segment."""
     ep, o = src.episode, view.options
     keep = np.arange(int(ep.point_count[t]))
     if o.sampler == "voxel":
         keep = voxel_downsample_indices(ep.point_cloud[t, keep, :3], o.voxel_m)
-    xyz = ep.point_cloud[t, keep, :3]
-    moved = [move_points(xyz[None], labels[t, keep][None], segment_motion[:, t, None])[:, 0]]
-    colours = [ep.point_cloud[t, keep, 3:]]
+    xyz = ep.point_cloud[t, keep, :3].astype(np.float64)
+    label = labels[t, keep]
+    motion = segment_motion[:, t]
+    parts = fused.at(t, motion) if fused is not None else []
+    rest = [xyz, *(p.points[:, :3] for p in fused.valid(t))] if fused is not None else [xyz]
+    fused_base = np.concatenate([p[0] for p in parts], axis=1) if parts else np.zeros((len(motion), 0, 3))
+    points_cam = np.empty((len(motion), len(xyz) + fused_base.shape[1], 3))
+    for segment in np.unique(label):
+        mine = np.flatnonzero(label == segment)
+        points_cam[:, mine] = apply(T_cam_base @ motion[:, segment], xyz[mine])
+    points_cam[:, len(xyz) :] = apply(T_cam_base, fused_base)
     surfels = [Surfels.of(xyz)] if o.occlusion == "zbuffer" else []
-    for part_xyz, part_rgb, part_surfels in fused.at(t, segment_motion[:, t]) if fused is not None else []:
-        moved.append(part_xyz)
-        colours.append(part_rgb)
-        surfels.append(part_surfels)
     return FramePoints(
-        np.concatenate(moved, axis=1),
-        np.concatenate(colours),
-        functools.reduce(operator.add, surfels) if surfels else None,
+        points_cam,
+        np.concatenate([ep.point_cloud[t, keep, 3:], *(p[1] for p in parts)]),
+        functools.reduce(operator.add, surfels + [p[2] for p in parts]) if surfels else None,
+        np.concatenate(rest),
+        xyz,
+        label,
+        motion,
+        fused_base,
     )
 
 
@@ -344,8 +387,25 @@ def vao_clouds(
     clouds = Clouds.zeros(B, T, n)
     T_cam_base = invert(T_base_cam)
     for t in range(T):
-        frame = frame_points(view, src, labels, segment_motion, fused, t)
-        seen = view.sees(apply(T_cam_base[:, t], frame.points_base), frame.surfels)
+        frame = frame_points(view, src, labels, segment_motion, T_cam_base[:, t], fused, t)
+        seen = view.sees(frame.points_cam, frame.surfels)
+        if view.options.sampler == "ordered":
+            rank = np.empty(len(frame.rest), dtype=np.int64)
+            rank[farthest_point_order(frame.rest)] = np.arange(len(frame.rest))
+            for b, visible in enumerate(seen):
+                kept = first_in_order(visible, rank, n)
+                clouds.put(b, t, frame.base(b, kept), frame.rgb[kept])
+            continue
         for b, visible in enumerate(seen):
-            clouds.sample(b, t, frame.points_base[b], frame.rgb, visible)
+            clouds.sample(b, t, frame.base(b, visible), frame.rgb[visible], np.arange(len(visible)))
     return clouds
+
+
+def first_in_order(candidates: np.ndarray, rank: np.ndarray, n: int) -> np.ndarray:
+    """The ``n`` of ``candidates`` (K,) lowest in ``rank`` (each point's place in an ordering), in that
+    order (all of them when K <= n)."""
+    r = rank[candidates]
+    if len(r) > n:
+        lowest = np.argpartition(r, n - 1)[:n]
+        candidates, r = candidates[lowest], r[lowest]
+    return candidates[np.argsort(r)]

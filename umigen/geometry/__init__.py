@@ -4,6 +4,7 @@ from umigen.geometry.camera import deproject_depth, project_points, visible_mask
 from umigen.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
 from umigen.geometry.sampling import (
     farthest_point_indices,
+    farthest_point_order,
     persistent_voxel_indices,
     point_neighbours,
     voxel_downsample_indices,
@@ -25,6 +26,7 @@ __all__ = [
     "compose",
     "deproject_depth",
     "farthest_point_indices",
+    "farthest_point_order",
     "interpolate_poses",
     "invert",
     "matrix_to_pose7",

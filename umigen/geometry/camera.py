@@ -57,16 +57,19 @@ def visible_mask(
 ) -> np.ndarray:
     """True where a camera-frame point ``(..., 3)`` is in front of the camera, projects inside
     ``[0, W) × [0, H)`` and has depth in ``[near, far]`` (the paper's eq. for VAO)."""
-    uv, z = project_points(points_cam, intrinsics)
+    p = np.asarray(points_cam)
+    z = p[..., 2]
     near, far = depth_range_m
-    u, v = uv[..., 0], uv[..., 1]
-    with np.errstate(invalid="ignore"):
-        return (
-            (z > 0)
-            & (z >= near)
-            & (z <= far)
-            & (u >= 0)
-            & (u < intrinsics.width)
-            & (v >= 0)
-            & (v < intrinsics.height)
-        )
+    seen = (z > 0) & (z >= near) & (z <= far)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_z = 1.0 / z  # where z <= 0 the point is refused above, whatever its pixel
+        for axis, f, c, size in (
+            (0, intrinsics.fx, intrinsics.cx, intrinsics.width),
+            (1, intrinsics.fy, intrinsics.cy, intrinsics.height),
+        ):
+            pixel = f * p[..., axis]  # the pixel coordinate as project_points computes it, in place
+            pixel *= inv_z
+            pixel += c
+            seen &= pixel >= 0
+            seen &= pixel < size
+    return seen

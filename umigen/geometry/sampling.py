@@ -28,8 +28,20 @@ def farthest_point_indices(points: np.ndarray, n: int, start: int = 0) -> np.nda
     m = len(points)
     if m <= n:
         return np.arange(m, dtype=np.int64)
+    return _fps(points, n, start)
+
+
+def farthest_point_order(points: np.ndarray, start: int = 0) -> np.ndarray:
+    """Indices (M,) int64: every point of ``points`` (M, 3) in farthest-point order. FPS is greedy, so
+    the first ``n`` of them are ``farthest_point_indices(points, n, start)``."""
+    if len(points) <= 1:
+        return np.arange(len(points), dtype=np.int64)
+    return _fps(points, len(points), start)
+
+
+def _fps(points: np.ndarray, n: int, start: int) -> np.ndarray:
     pts = np.ascontiguousarray(points[:, :3], dtype=np.float32)
-    idx = fpsample.bucket_fps_kdline_sampling(pts, n, h=_kd_height(m), start_idx=start)
+    idx = fpsample.bucket_fps_kdline_sampling(pts, n, h=_kd_height(len(points)), start_idx=start)
     return np.asarray(idx, dtype=np.int64)
 
 

@@ -34,8 +34,11 @@ def apply(T_a_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
 def rotate(T_a_b: np.ndarray, v_b: np.ndarray) -> np.ndarray:
     """``v_a = R_a_b v_b``: directions (displacements) ``v_b`` of shape ``(..., N, 3)`` seen in frame
     ``a``, for ``T_a_b`` of ``(..., 4, 4)`` (its translation does not move a direction)."""
-    # v @ R^T as one (batched) matrix product: several times faster than the equivalent einsum
-    return np.matmul(v_b, np.swapaxes(np.asarray(T_a_b)[..., :3, :3], -1, -2))
+    R = np.asarray(T_a_b)[..., :3, :3]
+    if np.ndim(v_b) >= 2 and np.shape(v_b)[-2] == 1:  # a rotation per direction: einsum beats 1×3 products
+        return np.einsum("...ij,...j->...i", R[..., None, :, :], v_b)
+    # one rotation for many directions: v @ R^T as one matrix product, several times faster
+    return np.matmul(v_b, np.swapaxes(R, -1, -2))
 
 
 def translation(xyz: np.ndarray) -> np.ndarray:
