@@ -23,7 +23,9 @@ For the crop, a source point is seen through ``T_cam_base @ motion`` of its segm
 points; only the points a variant keeps are moved into the base frame (``FramePoints.base``, with the
 arithmetic of ``segments.move_points``).
 
-``View.of`` resolves a source's camera once (intrinsics, a known pose) and is the one check of it:
+The options are the spec's ``vao`` (``schemas.generation.VaoSpec``: ``depth_range_m``, ``occlusion``,
+``zbuffer_cell_px``, ``zbuffer_margin_m``, ``fill``, ``sampler``, ``voxel_m``). ``View.of`` resolves a
+source's camera once (intrinsics, a known pose) and is the one check of it:
 ``job.load_job`` calls it before anything is generated, ``generate_variants`` when it generates; both
 raise ``InputError``.
 
