@@ -1,6 +1,7 @@
 """Ingest speed: frames/s from a 640×480 session folder to a stored episode (4096 points per frame).
 
-Goal: ≥ 60 frames/s on one core (twice the L515's 30 fps). Also compares the farthest-point-sampling
+Goal: ≥ 60 frames/s on one core (twice the L515's 30 fps); printed both per wall second and per second of
+this process's CPU time, which a loaded machine inflates less. Also compares the farthest-point-sampling
 libraries on the same points: fpsample's QuickFPS (what UMIGen uses) vs Open3D's legacy
 ``farthest_point_down_sample``. Run pinned to one core: ``taskset -c 0 .venv/bin/python bench/ingest.py
 [--record]`` (``--record``: append the figures, commit and date to ``docs/results/bench.md``).
@@ -38,14 +39,15 @@ def stage_times(session: Path, points: int) -> dict[str, float]:
         if rec.has_color():
             rec.color(i)
     t_decode = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ep = calibrate_session(rec, options=IngestOptions(points=points))
     t_cal = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         materialise(d, [ep])
         t_write = time.perf_counter() - t0
-    return {"frames": n, "decode": t_decode, "calibrate": t_cal, "write": t_write}
+    cpu = time.process_time() - c0
+    return {"frames": n, "decode": t_decode, "calibrate": t_cal, "write": t_write, "cpu": cpu}
 
 
 def fps_comparison(repeats: int = 5) -> list[Figure]:
@@ -86,7 +88,12 @@ def main() -> None:
     print(
         f"  session → stored      : {n / total:6.1f} frames/s  (goal ≥ 60 on one core; ×{n / total / 30:.2f} the camera's 30 fps)"
     )
-    figures = [Figure("ingest: session → stored", "frames/s", n / total, min_value=INGEST_GOAL_FPS)]
+    cpu = statistics.median(r["cpu"] for r in runs)
+    print(f"  session → stored, per CPU second (this process's CPU time): {n / cpu:6.1f} frames/s")
+    figures = [
+        Figure("ingest: session → stored", "frames/s", n / total, min_value=INGEST_GOAL_FPS),
+        Figure("ingest: session → stored, per CPU second", "frames/s", n / cpu),
+    ]
     figures += fps_comparison()
     if args.record:
         record(
