@@ -33,7 +33,7 @@ def farthest_point_indices(points: FloatArray, n: int, start: int = 0) -> I64Arr
     return _fps(points, n, start)
 
 
-def farthest_point_order(points: np.ndarray, start: int = 0) -> np.ndarray:
+def farthest_point_order(points: FloatArray, start: int = 0) -> I64Array:
     """Indices (M,) int64: every point of ``points`` (M, 3) in farthest-point order. FPS is greedy, so
     the first ``n`` of them are ``farthest_point_indices(points, n, start)``."""
     if len(points) <= 1:
@@ -41,7 +41,7 @@ def farthest_point_order(points: np.ndarray, start: int = 0) -> np.ndarray:
     return _fps(points, len(points), start)
 
 
-def _fps(points: np.ndarray, n: int, start: int) -> np.ndarray:
+def _fps(points: FloatArray, n: int, start: int) -> I64Array:
     pts = np.ascontiguousarray(points[:, :3], dtype=np.float32)
     idx = fpsample.bucket_fps_kdline_sampling(pts, n, h=_kd_height(len(points)), start_idx=start)
     return np.asarray(idx, dtype=np.int64)
