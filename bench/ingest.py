@@ -1,12 +1,15 @@
 """Ingest speed: frames/s from a 640×480 session folder to a stored episode (4096 points per frame).
 
-Goal: ≥ 60 frames/s on one core (twice the L515's 30 fps). Also compares the farthest-point-sampling
+Goal: ≥ 60 frames/s on one core (twice the L515's 30 fps); printed both per wall second and per second of
+this process's CPU time, which a loaded machine inflates less. Also compares the farthest-point-sampling
 libraries on the same points: fpsample's QuickFPS (what UMIGen uses) vs Open3D's legacy
-``farthest_point_down_sample``. Run pinned to one core: ``taskset -c 0 .venv/bin/python bench/ingest.py``.
+``farthest_point_down_sample``. Run pinned to one core: ``taskset -c 0 .venv/bin/python bench/ingest.py
+[--record]`` (``--record``: append the figures, commit and date to ``docs/results/bench.md``).
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import sys
 import tempfile
@@ -17,11 +20,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.record import Figure, machine, record
 from storage import materialise
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.example import make_example_sessions
 from umigen.geometry import farthest_point_indices
 from umigen.io.session_folder import read_session
+
+INGEST_GOAL_FPS = 60
 
 
 def stage_times(session: Path, points: int) -> dict[str, float]:
@@ -33,20 +39,22 @@ def stage_times(session: Path, points: int) -> dict[str, float]:
         if rec.has_color():
             rec.color(i)
     t_decode = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ep = calibrate_session(rec, options=IngestOptions(points=points))
     t_cal = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         materialise(d, [ep])
         t_write = time.perf_counter() - t0
-    return {"frames": n, "decode": t_decode, "calibrate": t_cal, "write": t_write}
+    cpu = time.process_time() - c0
+    return {"frames": n, "decode": t_decode, "calibrate": t_cal, "write": t_write, "cpu": cpu}
 
 
-def fps_comparison(repeats: int = 5) -> None:
+def fps_comparison(repeats: int = 5) -> list[Figure]:
     import open3d as o3d
 
     rng = np.random.default_rng(0)
+    figures = []
     for m in (5_000, 20_000, 50_000):
         pts = rng.random((m, 3))
         q, o = [], []
@@ -60,9 +68,15 @@ def fps_comparison(repeats: int = 5) -> None:
             o.append(time.perf_counter() - t0)
         qm, om = statistics.median(q) * 1e3, statistics.median(o) * 1e3
         print(f"  FPS {m:6d} → 1024: fpsample {qm:6.1f} ms   Open3D legacy {om:6.1f} ms   (×{om / qm:.1f})")
+        figures.append(Figure(f"FPS {m} → 1024 (fpsample)", "ms", qm))
+    return figures
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--record", action="store_true", help="append the figures to docs/results/bench.md")
+    args = parser.parse_args()
+    load = machine()
     with tempfile.TemporaryDirectory() as d:
         (session,) = make_example_sessions(Path(d), n_demos=1)
         runs = [stage_times(session, 4096) for _ in range(3)]
@@ -74,7 +88,24 @@ def main() -> None:
     print(
         f"  session → stored      : {n / total:6.1f} frames/s  (goal ≥ 60 on one core; ×{n / total / 30:.2f} the camera's 30 fps)"
     )
-    fps_comparison()
+    cpu = statistics.median(r["cpu"] for r in runs)
+    print(f"  session → stored, per CPU second (this process's CPU time): {n / cpu:6.1f} frames/s")
+    figures = [
+        Figure("ingest: session → stored", "frames/s", n / total, min_value=INGEST_GOAL_FPS),
+        Figure("ingest: session → stored, per CPU second", "frames/s", n / cpu),
+    ]
+    figures += fps_comparison()
+    if args.record:
+        record(
+            "Ingest (bench/ingest.py)",
+            "taskset -c 0 bench/ingest.py",
+            f"a 640×480 depth + colour session folder of {n} frames to a stored episode of 4096 points per "
+            f"frame, median of {len(runs)} runs (goal: ≥ {INGEST_GOAL_FPS} frames/s on one core); FPS of "
+            "uniform random points.",
+            figures,
+            len(runs),
+            load,
+        )
 
 
 if __name__ == "__main__":

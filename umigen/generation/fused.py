@@ -51,13 +51,16 @@ class FusedPart:
 class FusedScene:
     parts: list[FusedPart]
 
+    def valid(self, t: int) -> list[FusedPart]:
+        """The parts offered at generated frame ``t``."""
+        return [p for p in self.parts if p.start <= t < p.end]
+
     def at(self, t: int, segment_motion: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, Surfels]]:
         """The parts valid at frame ``t`` for B variants with segment motions ``segment_motion``
         (B, S, 4, 4) at that frame: per part, xyz (B, P, 3) base frame, rgb (P, 3) and its surfels."""
         return [
             (apply(segment_motion[:, p.segment], p.points[:, :3]), p.points[:, 3:], p.surfels)
-            for p in self.parts
-            if p.start <= t < p.end
+            for p in self.valid(t)
         ]
 
 

@@ -37,8 +37,11 @@ def apply(T_a_b: FloatArray, p_b: FloatArray) -> F64Array:
 def rotate(T_a_b: FloatArray, v_b: FloatArray) -> F64Array:
     """``v_a = R_a_b v_b``: directions (displacements) ``v_b`` of shape ``(..., N, 3)`` seen in frame
     ``a``, for ``T_a_b`` of ``(..., 4, 4)`` (its translation does not move a direction)."""
-    R = np.asarray(T_a_b)[..., None, :3, :3]
-    return np.einsum("...ij,...j->...i", R, v_b)  # pyright: ignore[reportUnknownMemberType]
+    R = np.asarray(T_a_b)[..., :3, :3]
+    if np.ndim(v_b) >= 2 and np.shape(v_b)[-2] == 1:  # a rotation per direction: einsum beats 1×3 products
+        return np.einsum("...ij,...j->...i", R[..., None, :, :], v_b)  # pyright: ignore[reportUnknownMemberType]
+    # one rotation for many directions: v @ R^T as one matrix product, several times faster
+    return np.matmul(v_b, np.swapaxes(R, -1, -2))
 
 
 def translation(xyz: FloatArray) -> F64Array:
