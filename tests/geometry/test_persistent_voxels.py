@@ -15,7 +15,7 @@ VOXEL_M = 0.01
 @given(st.integers(0, 2**32 - 1), st.integers(1, 6))
 def test_a_voxel_is_kept_once_exactly_when_enough_frames_see_it(seed, min_frames):
     rng = np.random.default_rng(seed)
-    cells = rng.integers(-20, 20, (30, 3))  # voxel corners, in voxels
+    cells = np.stack(np.unravel_index(rng.choice(40**3, 30, replace=False), (40, 40, 40)), 1) - 20  # distinct
     n = 400
     cell = rng.integers(0, len(cells), n)
     points = (cells[cell] + rng.uniform(0.05, 0.95, (n, 3))) * VOXEL_M
