@@ -154,8 +154,8 @@ def write_toy_dataset(
     view: bool = True,
 ) -> str:
     """Write ``root/frames.lance`` (rows shuffled) and ``root/episodes.lance`` (a folder or an
-    object-store URI); version 1 is tagged ``tag``; then one more episode is appended as version 2.
-    Returns the dataset URI."""
+    object-store URI); version 1 of both is tagged ``tag``; then one more episode is appended to the
+    frames as version 2. Returns the dataset URI."""
     uri = str(root).rstrip("/")
     rng = np.random.default_rng(seed)
     rows = [r for e in range(episodes) for r in episode_rows(f"ep{e:03d}", length + e % 3, points, seed + e)]
@@ -167,5 +167,5 @@ def write_toy_dataset(
     write(_table(extra, points, view), f"{uri}/frames.lance", mode="append")
     names = [f"ep{e:03d}" for e in range(episodes + 1)]
     meta = pa.table({"episode_id": names, "task": ["toy_reach"] * len(names)})
-    write(meta, f"{uri}/episodes.lance")
+    write(meta, f"{uri}/episodes.lance").tags.create(tag, 1)  # as storage tags both tables
     return uri
