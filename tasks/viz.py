@@ -74,14 +74,17 @@ def specs_of(ref: str) -> list[Path]:
 
 
 def _spec_for(ref: str, ep: Episode, spec: Path | None) -> Path | None:
-    """The given spec, or the lineage's spec whose name prefixes a generated episode's id."""
+    """The given spec, or the lineage's spec whose name prefixes a generated episode's id and whose
+    sources hold its source (several specs may share a name, one per source)."""
     if spec is not None or not ep.meta.lineage.generated:
         return spec
     from umigen.generation.job import read_spec
 
+    source = ep.meta.lineage.source_episode_id
     for path in specs_of(ref):
-        name = read_spec(path).name
-        if ep.meta.episode_id.startswith(f"{name}-{ep.meta.lineage.source_episode_id}-"):
+        found = read_spec(path)
+        listed = found.source.episodes
+        if ep.meta.episode_id.startswith(f"{found.name}-{source}-") and (listed is None or source in listed):
             return path
     return None
 

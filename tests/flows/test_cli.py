@@ -477,13 +477,14 @@ def test_without_a_server_the_command_starts_a_temporary_one_and_leaves_nothing_
 
 @pytest.mark.slow
 def test_the_bundled_example_pipeline_runs_end_to_end(prefect_api, tmp_path):
-    """``umigen pipeline`` as the README runs it (one demo instead of three, to be quicker)."""
+    """``umigen pipeline`` as the README runs it (two demos instead of three, to be quicker: two specs of
+    one name, one per source, share the dataset and its pictures find each episode's own spec)."""
     r = umigen(
         "pipeline",
         "--work-dir",
         str(tmp_path / "example"),
         "--n-demos",
-        "1",
+        "2",
         "--results",
         str(tmp_path / "r"),
         env={"PREFECT_API_URL": prefect_api},
@@ -491,12 +492,10 @@ def test_the_bundled_example_pipeline_runs_end_to_end(prefect_api, tmp_path):
     )
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
-    assert lines[0].startswith(
-        f"collected: {tmp_path / 'example' / 'recorded'}@1 (tag umigen-example-seed0-demo0-"
-    )
+    assert lines[0].startswith(f"collected: {tmp_path / 'example' / 'recorded'}@1 (tag ")
     assert (
         lines[1].startswith(f"generated: {tmp_path / 'example'}@1 (tag kiwi-")
-        and "72 episodes, 72 written" in lines[1]
+        and "144 episodes, 144 written" in lines[1]
     )
 
 
