@@ -44,13 +44,18 @@ def _run(cmd: list[str], cwd: Path, env: dict[str, str] | None = None) -> str:
     return r.stdout
 
 
+def timed_s(python: Path, script: Path, tool: str, mode: str) -> float:
+    """The seconds a timing script prints as ``{tool}_{mode}_s S``, run by ``python`` in a fresh
+    temporary folder."""
+    with tempfile.TemporaryDirectory() as cwd:
+        out = _run([str(python), str(script), mode], Path(cwd))
+    line = next(ln for ln in out.splitlines() if ln.startswith(f"{tool}_{mode}_s"))
+    return float(line.split()[1])
+
+
 def in_process_s(mode: str) -> float:
     """Seconds DemoGen's generator takes on flower in-process, imports excluded (``time_demogen.py``)."""
-    with tempfile.TemporaryDirectory() as cwd:
-        out = _run([str(PYTHON), str(REFERENCE / "time_demogen.py"), mode], Path(cwd))
-    key = f"demogen_{mode}_s"
-    line = next(ln for ln in out.splitlines() if ln.startswith(key))
-    return float(line.split()[1])
+    return timed_s(PYTHON, REFERENCE / "time_demogen.py", "demogen", mode)
 
 
 def gen_demo_s() -> float:

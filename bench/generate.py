@@ -20,10 +20,9 @@ commit and date to ``docs/results/bench.md``).
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 import typing
 from collections.abc import Callable
@@ -51,15 +50,7 @@ COVERAGE_GOAL = 1.1
 
 def umigen_s(mode: str) -> float:
     """Seconds our generator takes on flower in-process, imports excluded (``time_umigen.py``)."""
-    with tempfile.TemporaryDirectory() as cwd:
-        out = subprocess.run(
-            [sys.executable, str(ROOT / "bench" / "time_umigen.py"), mode],
-            cwd=cwd,
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout
-    return float(next(ln for ln in out.splitlines() if ln.startswith(f"umigen_{mode}_s")).split()[1])
+    return demogen.timed_s(Path(sys.executable), ROOT / "bench" / "time_umigen.py", "umigen", mode)
 
 
 def vao_off(rounds: int) -> list[Figure]:
@@ -81,10 +72,16 @@ def vao_off(rounds: int) -> list[Figure]:
     ]
 
 
+@functools.cache
+def wrist_scene():
+    """The synthetic wrist scene at ``IN_POINTS`` points per frame, built once per run."""
+    return synthetic_episode(points_per_frame=IN_POINTS, grid=131, cube_points=1_500)
+
+
 def wrist_job(variants: int, occlusion: str, sampler: str, points: int = OUT_POINTS):
     """The synthetic wrist scene at ``IN_POINTS`` points per frame and a spec of ``variants``
     placements: (source, annotation, variants, spec)."""
-    ep = synthetic_episode(points_per_frame=IN_POINTS, grid=131, cube_points=1_500)
+    ep = wrist_scene()
     vao = {
         "enabled": True,
         "intrinsics": INTRINSICS.model_dump(),

@@ -182,20 +182,27 @@ def decode(
     return out
 
 
-def read(table: pa.Table, name: str) -> np.ndarray | None:
-    """The cloud column ``name`` of frame rows ``table``, either layout → (rows, N, 6) float32 (None
-    when every row is null); a compact column stored against a base cloud and pose needs those
-    columns in ``table`` too (``relative_to``)."""
-    column, field = table[name], table.schema.field(name)
+def fixed_rows(column: pa.ChunkedArray, shape: tuple[int, ...]) -> np.ndarray | None:
+    """A fixed-size list column → (rows, *shape) float32 (None when every row is null)."""
     if column.null_count == len(column):
         return None
+    flat = column.combine_chunks().flatten().to_numpy(zero_copy_only=False)
+    return flat.astype(np.float32, copy=False).reshape(len(column), *shape)
+
+
+def read(table: pa.Table, name: str, base: np.ndarray | None = None) -> np.ndarray | None:
+    """The cloud column ``name`` of frame rows ``table``, either layout → (rows, N, 6) float32 (None
+    when every row is null); a compact column stored against a base cloud and pose needs those
+    columns in ``table`` too (``relative_to``), the base cloud decoded already if given as ``base``."""
+    column, field = table[name], table.schema.field(name)
     points = field_points(field)
     if not is_encoded(field):
-        flat = column.combine_chunks().flatten().to_numpy(zero_copy_only=False)
-        return flat.astype(np.float32, copy=False).reshape(len(column), points, CHANNELS)
+        return fixed_rows(column, (points, CHANNELS))
+    if column.null_count == len(column):
+        return None
     names = relative_to(field)
     if names is None or table[names[1]].null_count == table.num_rows:
         return decode(column, points)
-    base, poses = read(table, names[0]), table[names[1]].combine_chunks()
+    base, poses = read(table, names[0]) if base is None else base, table[names[1]].combine_chunks()
     values = poses.values.slice(poses.offset * 7, len(poses) * 7)  # a null pose's slots: NaN, unused
     return decode(column, points, (base, values.to_numpy(zero_copy_only=False).reshape(-1, 7)))

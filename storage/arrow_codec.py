@@ -186,13 +186,6 @@ EPISODES_SCHEMA = pa.schema(
 )
 
 
-def _unfixed(column: pa.ChunkedArray, shape: tuple[int, ...]) -> np.ndarray | None:
-    if column.null_count == len(column):
-        return None
-    flat = column.combine_chunks().flatten().to_numpy(zero_copy_only=False)
-    return flat.astype(np.float32, copy=False).reshape(len(column), *shape)
-
-
 def _unragged(column: pa.ChunkedArray) -> np.ndarray:
     arr = column.combine_chunks()
     flat = arr.flatten().to_numpy(zero_copy_only=False).astype(np.float32, copy=False)
@@ -210,7 +203,7 @@ def _extra(frames: pa.Table, name: str, N: int) -> np.ndarray | None:
         flat = column.combine_chunks().flatten().to_numpy(zero_copy_only=False)
         return flat.reshape(T, *json.loads(field.metadata[EXTRA_SHAPE]))
     width = field.type.list_size
-    value = _unfixed(column, (width,))
+    value = cloud_column.fixed_rows(column, (width,))
     return value.reshape(T, -1, 6) if width % 6 == 0 and width // 6 == N else value
 
 
@@ -229,15 +222,16 @@ def episode_from_tables(meta_json: str, frames: pa.Table) -> Episode:
         if name not in contract and (value := _extra(frames, name, N)) is not None:
             extras[name] = value
     gripper, stamps = frames["gripper"], frames["timestamp_s"]
+    point_cloud = cloud_column.read(frames, "point_cloud")
     return Episode(
         meta=meta,
-        point_cloud=cloud_column.read(frames, "point_cloud"),
+        point_cloud=point_cloud,
         point_count=frames["point_count"].to_numpy().astype(np.int32),
-        point_cloud_cam=cloud_column.read(frames, "point_cloud_cam"),
+        point_cloud_cam=cloud_column.read(frames, "point_cloud_cam", base=point_cloud),
         agent_pos=_unragged(frames["agent_pos"]),
         action=_unragged(frames["action"]),
-        ee_pose=_unfixed(frames["ee_pose"], (7,)),
-        cam_pose=_unfixed(frames["cam_pose"], (7,)),
+        ee_pose=cloud_column.fixed_rows(frames["ee_pose"], (7,)),
+        cam_pose=cloud_column.fixed_rows(frames["cam_pose"], (7,)),
         gripper=None if gripper.null_count == T else gripper.to_numpy().astype(np.float32),
         timestamp_s=None if stamps.null_count == T else stamps.to_numpy().astype(np.float64),
         extras=extras,

@@ -257,10 +257,7 @@ def write_report(report: SpatialReport, out_dir: Path) -> list[Path]:
     stem = out_dir / f"spatial_{report.task}"
     png, js, md = stem.with_suffix(".png"), stem.with_suffix(".json"), stem.with_suffix(".md")
     region = report.region
-    panels = {
-        POLICY_NAMES[k]: [(p.xy, getattr(p, k)) for p in report.points]
-        for k in ("vao_on", "vao_off", "source_only", "oracle")
-    }
+    panels = {POLICY_NAMES[k]: [(p.xy, getattr(p, k)) for p in report.points] for k in POLICIES}
     image = spatial_heatmap(
         {
             name: [(xy, None if c is None else (c.successes, c.trials)) for xy, c in cells]

@@ -54,7 +54,8 @@ def test_a_config_point_outside_the_region_or_another_tasks_config_is_one_line(t
         f"error: {bad}: points: point 1 (0.3, 0) is outside Lift's workspace "
         "(cube: x in [-0.12, 0.12], y in [-0.12, 0.12] m)"
     )
-    r = umigen("experiment", "spatial", "--task", "CloseDrawer", "--config", str(bad))
+    work = ("--work-dir", str(tmp_path / "w"))
+    r = umigen("experiment", "spatial", "--task", "CloseDrawer", "--config", str(bad), *work)
     assert r.returncode == 2 and "task: the config is Lift's, the command asks for CloseDrawer" in r.stderr
     assert not (tmp_path / "w").exists()
 

@@ -51,4 +51,4 @@ def test_a_change_beyond_the_tolerance_fails_the_comparison(
     moved[key] = actual[key].copy()
     moved[key].flat[0] += 10 * (case.atol + case.rtol * abs(actual[key].flat[0]))
     with pytest.raises(AssertionError, match=f"numbers of {case.name!r} changed"):
-        assert_matches(case, moved, golden(case))
+        assert_matches(case, moved, actual)

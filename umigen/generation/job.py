@@ -16,7 +16,6 @@ import numpy as np
 from pydantic import ValidationError
 
 from schemas.annotation import Annotation, AnnotationSet, Box
-from schemas.camera import Intrinsics
 from schemas.episode import Episode
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec
@@ -24,7 +23,7 @@ from umigen.generation.annotate import annotation_from_spec
 from umigen.generation.plan import frame_steps, robot_motions, source_steps
 from umigen.generation.sources import ReadEpisodes, SourceEpisode, load_sources
 from umigen.generation.synthesize import generate_variants
-from umigen.generation.vao import View, vao_intrinsics
+from umigen.generation.vao import View
 from umigen.generation.variants import Variant, expand_variants, object_motions, object_offsets
 from umigen.io.yaml_model import read_yaml_model
 from umigen.segmentation.auto import auto_annotation
@@ -45,10 +44,6 @@ class GenerationJob:
     @property
     def num_episodes(self) -> int:
         return len(self.sources) * len(self.variants)
-
-    def intrinsics(self, i: int) -> Intrinsics | None:
-        """The intrinsics VAO projects source ``i``'s points through (``vao.vao_intrinsics``)."""
-        return vao_intrinsics(self.spec, self.sources[i].episode)
 
     def generate(self, source_index: int, variants: list[Variant] | None = None) -> list[Episode]:
         """Generated episodes of one source for ``variants`` (default: all of them); each carries the

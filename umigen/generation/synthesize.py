@@ -197,14 +197,13 @@ def generate_variants(
     state = moved_vectors(ep.agent_pos, robot_motion, spec.state.position, spec.state.rotation6d, True)
     action = generated_actions(src, ann, robot_motion, spec)
     T_base_ee = robot_motion @ src.T_base_ee
-    T_base_cam: np.ndarray | None = None
-    if view is not None:
-        T_base_cam = generated_camera_poses(view.T_base_cam, view.wrist, robot_motion)
+    T_base_cam = (
+        None if src.T_base_cam is None else generated_camera_poses(src.T_base_cam, src.wrist, robot_motion)
+    )
+    if view is not None and T_base_cam is not None:  # View.of refused an unknown camera pose
         fused = fused_scene(ann, src, labels, spec.rest) if spec.vao.fill == "fused" else None
         clouds = vao_clouds(view, src, labels, segment_motion, T_base_cam, fused, spec.points)
     else:
-        if src.T_base_cam is not None:
-            T_base_cam = generated_camera_poses(src.T_base_cam, src.wrist, robot_motion)
         clouds = moved_clouds(src, labels, segment_motion, spec.points)
     arrays = GeneratedArrays(
         clouds,

@@ -230,13 +230,10 @@ def generated_camera_poses(T_base_cam: np.ndarray, wrist: bool, robot_motion: np
 
 @dataclasses.dataclass(frozen=True)
 class View:
-    """One source episode's camera as VAO sees through it: ``intrinsics``, its pose ``T_base_cam``
-    (T, 4, 4) at each source frame, whether it rides on the end-effector (``wrist``), and the spec's
-    ``options``."""
+    """One source episode's camera as VAO sees through it: ``intrinsics`` and the spec's ``options``
+    (its pose is the source's ``T_base_cam``, which ``of`` checks is known)."""
 
     intrinsics: Intrinsics
-    T_base_cam: np.ndarray
-    wrist: bool
     options: VaoSpec
 
     @classmethod
@@ -250,7 +247,7 @@ class View:
             raise InputError(
                 where, "vao.camera", f"episode {src.episode.meta.episode_id}: wrist camera pose unknown"
             )
-        return cls(intrinsics, src.T_base_cam, src.wrist, spec.vao)
+        return cls(intrinsics, spec.vao)
 
     def sees(self, points_cam: np.ndarray, surfels: Surfels | None) -> list[np.ndarray]:
         """Per batch row, the indices of the camera-frame points (B, M, 3) the camera sees: the crop,
