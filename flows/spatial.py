@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 from prefect import flow
+from prefect.futures import PrefectFuture
 from prefect.runtime import flow_run
 
 from flows import artifacts
@@ -114,7 +115,7 @@ def _generate(params: SpatialParams, sources_ref: str, sources: list, vao: str) 
     return f"{r.dataset}@{r.version}", r.episodes, note
 
 
-def _train(params: SpatialParams, name: str, dataset: str) -> tuple[Path, str]:
+def _train(params: SpatialParams, name: str, dataset: str) -> PrefectFuture[Path]:
     t = params.config.train
     fp = dataset_fingerprint(dataset)
     cfg = train_config(
@@ -136,8 +137,7 @@ def _train(params: SpatialParams, name: str, dataset: str) -> tuple[Path, str]:
         device=t.device,
         progress=False,
     )
-    state = bind(train_policy, params.results)(cfg, fp, return_state=True)
-    return state.result(), state.name
+    return bind(train_policy, params.results).submit(cfg, fp, isolated=t.lanes > 1)
 
 
 def _evaluate(
@@ -200,9 +200,12 @@ def spatial_flow(params: SpatialParams) -> SpatialResult:
     datasets = {**generated, "source_only": (sources_ref, len(sources)), "oracle": (oracle_ref, len(oracle))}
     stages.start("train")
     checkpoints = {}
-    for name in POLICIES:
-        checkpoints[name], state = _train(params, name, datasets[name][0])
-        say(f"{config.task} train {name}: {shown(str(checkpoints[name]))} ({state.lower()})")
+    lanes = config.train.lanes
+    for wave in (POLICIES[i : i + lanes] for i in range(0, len(POLICIES), lanes)):
+        futures = {name: _train(params, name, datasets[name][0]) for name in wave}
+        for name, future in futures.items():
+            checkpoints[name] = future.result()
+            say(f"{config.task} train {name}: {shown(str(checkpoints[name]))} ({future.state.name.lower()})")
     stages.end()
 
     stages.start("evaluate")

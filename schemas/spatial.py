@@ -64,6 +64,7 @@ class TrainingConfig(_Strict):
     checkpoint_every: int = Field(default=500, ge=1, description="resume points of an interrupted training")
     log_every: int = Field(default=100, ge=1, description="train_log.jsonl lines")
     threads: int = Field(default=1, ge=1, description="torch threads")
+    lanes: int = Field(default=2, ge=1, description="trainings side by side, each in a process of its own")
     device: str = Field(default="cpu", pattern=r"^(cpu|cuda(:\d+)?)$")
 
 

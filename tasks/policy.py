@@ -10,6 +10,11 @@ from __future__ import annotations
 
 import contextlib
 import json
+import multiprocessing
+import os
+import threading
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, get_args
 
@@ -135,14 +140,27 @@ def check_out_dir(config: TrainConfig) -> None:
         )
 
 
-@task(name="train", **cached(holds=_trained))
-def train_policy(config: TrainConfig, data: str) -> Path:
+def _exit_with_parent() -> None:
+    """In a spawned training process: end it when its parent ends (a killed flow leaves no training
+    writing checkpoints beside the one that resumes it)."""
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=lambda: (parent.join(), os._exit(1)), daemon=True).start()
+
+
+@task(name="train", **cached(exclude=("isolated",), holds=_trained))
+def train_policy(config: TrainConfig, data: str, isolated: bool = False) -> Path:
     """Train per ``config`` (``data``: ``dataset_fingerprint(config.dataset)``, for the key) on the
     version it names (``pinned``), reading an object-store dataset with storage's options; returns the
-    final checkpoint folder."""
+    final checkpoint folder. ``isolated``: in a spawned process of its own, so trainings submitted side
+    by side run in parallel (each its own torch threads, no shared interpreter lock)."""
     train = require("umigen.policy", "train", "policy")
     config = config.model_copy(update={"dataset": pinned(config.dataset)})
-    return Path(train(config, storage_options(DatasetRef.parse(config.dataset).uri)))
+    options = storage_options(DatasetRef.parse(config.dataset).uri)
+    if not isolated:
+        return Path(train(config, options))
+    with ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=_exit_with_parent) as pool:
+        return Path(pool.submit(train, config, options).result())
 
 
 def write_report(report: EvalReport, out_dir: Path) -> Path:
