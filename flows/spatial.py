@@ -204,8 +204,10 @@ def spatial_flow(params: SpatialParams) -> SpatialResult:
     for wave in (POLICIES[i : i + lanes] for i in range(0, len(POLICIES), lanes)):
         futures = {name: _train(params, name, datasets[name][0]) for name in wave}
         for name, future in futures.items():
-            checkpoints[name] = future.result()
-            say(f"{config.task} train {name}: {shown(str(checkpoints[name]))} ({future.state.name.lower()})")
+            checkpoints[name], state = future.result(), future.state
+            say(
+                f"{config.task} train {name}: {shown(str(checkpoints[name]))} ({state.name or state.type.value})"
+            )
     stages.end()
 
     stages.start("evaluate")

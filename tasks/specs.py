@@ -31,5 +31,5 @@ def recorded_episodes(uri: str) -> list[str]:
 
     t = open_episodes(uri).to_table(columns=["episode_id", "generated"])
     return sorted(
-        i for i, g in zip(t["episode_id"].to_pylist(), t["generated"].to_pylist(), strict=True) if not g
+        str(i) for i, g in zip(t["episode_id"].to_pylist(), t["generated"].to_pylist(), strict=True) if not g
     )

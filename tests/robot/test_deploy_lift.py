@@ -45,7 +45,7 @@ def checkpoint(tmp_path_factory) -> Path:
         checkpoint_every=500,
         progress=False,
         seed=0,
-        num_threads=2,
+        num_threads=1,  # beside other work on a small machine, one thread trains fastest
     )
     if not final_checkpoint(config).is_dir():
         train(config)
