@@ -84,6 +84,13 @@ class Stage(BaseModel):
             raise ValueError(f"release_frame {self.release_frame} must come after the grasp ({held_from})")
         return self
 
+    @property
+    def skill_object(self) -> str:
+        """The object a skill stage moves with (every skill stage names one)."""
+        if self.object is None:
+            raise ValueError(f"stage [{self.start}, {self.end}) is a motion stage: it moves with no object")
+        return self.object
+
 
 class Annotation(BaseModel):
     """Stages and objects of one source episode."""

@@ -36,6 +36,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from schemas.annotation import Annotation
+from schemas.arrays import F64Array
 from schemas.generation import ReplanStyle
 from umigen.generation.sources import SourceEpisode
 from umigen.geometry import rotate
@@ -45,11 +46,11 @@ NO_MOVE_M = 1e-9
 """Displacements below this (float noise of composed transforms) are no move."""
 
 
-def stepwise_steps(D: np.ndarray, n: int, xy_first: bool) -> np.ndarray:
+def stepwise_steps(D: F64Array, n: int, xy_first: bool) -> F64Array:
     """(n, 3) DemoGen's stepwise steps for displacement ``D`` (3,): rounded-to-mm ``D_z`` in whole
     ``Z_STEP_M`` steps (remainder dropped), then ``D_xy`` in equal steps over the frames left (none
     left: dropped); ``xy_first`` reverses the order."""
-    steps = []
+    steps: list[F64Array] = []
     n_xy = n
     if D[2] != 0:
         n_z = int(np.round(abs(D[2]), 3) / Z_STEP_M)
@@ -62,7 +63,7 @@ def stepwise_steps(D: np.ndarray, n: int, xy_first: bool) -> np.ndarray:
     return np.array(steps[:n]).reshape(n, 3)
 
 
-def reaching_steps(D: np.ndarray, n: int, xy_first: bool) -> np.ndarray:
+def reaching_steps(D: F64Array, n: int, xy_first: bool) -> F64Array:
     """(n, 3) steps summing to ``D`` (3,) in DemoGen's stepwise shape: ``D_z`` in ``ceil(|D_z| /
     Z_STEP_M)`` equal vertical steps (at most ``n``, or ``n - 1`` when there is an xy move), ``D_xy`` in
     equal steps over the other frames (with ``D_z`` too when no frame is left for it alone)."""
@@ -80,7 +81,7 @@ def reaching_steps(D: np.ndarray, n: int, xy_first: bool) -> np.ndarray:
     return np.concatenate(parts)
 
 
-def _offsets(D: np.ndarray, n: int, style: ReplanStyle, xy_first: bool) -> np.ndarray:
+def _offsets(D: F64Array, n: int, style: ReplanStyle, xy_first: bool) -> F64Array:
     """(B, n, 3) the plan's positions after each of its ``n`` steps, relative to its start, for the
     displacements ``D`` (B, 3)."""
     if style == "linear":
@@ -90,8 +91,8 @@ def _offsets(D: np.ndarray, n: int, style: ReplanStyle, xy_first: bool) -> np.nd
 
 
 def robot_motions(
-    ann: Annotation, src: SourceEpisode, object_motion: dict[str, np.ndarray], style: ReplanStyle
-) -> np.ndarray:
+    ann: Annotation, src: SourceEpisode, object_motion: dict[str, F64Array], style: ReplanStyle
+) -> F64Array:
     """``robot_motion`` (B, T, 4, 4) for ``B`` variants whose object motions are ``object_motion[name]``
     (B, 4, 4), ``X_o`` of ``umigen.generation.variants``."""
     B = next(iter(object_motion.values())).shape[0]
@@ -102,13 +103,13 @@ def robot_motions(
     for k, stage in enumerate(ann.stages):
         s, e = stage.start, stage.end
         if stage.kind == "skill":
-            motion[:, s:e] = object_motion[stage.object][:, None]
+            motion[:, s:e] = object_motion[stage.skill_object][:, None]
         elif k + 1 == len(ann.stages):
             motion[:, s:e] = prev[:, None]
         else:
-            nxt = object_motion[ann.stages[k + 1].object]
+            nxt = object_motion[ann.stages[k + 1].skill_object]
             at_start = s == 0 and src.T_pre is None  # frame 0 is the start pose itself
-            before = T_ee[s - 1] if s > 0 else (T_ee[0] if at_start else src.T_pre)
+            before = T_ee[s - 1] if s > 0 else (T_ee[0] if src.T_pre is None else src.T_pre)
             start = (prev @ before)[:, :3, 3]
             goal = (nxt @ T_ee[e - 1])[:, :3, 3]
             n = e - s - at_start
@@ -131,7 +132,7 @@ def robot_motions(
     return motion
 
 
-def slerp(R0: np.ndarray, R1: np.ndarray, frac: np.ndarray) -> np.ndarray:
+def slerp(R0: F64Array, R1: F64Array, frac: F64Array) -> F64Array:
     """(B, n, 3, 3) rotations a fraction ``frac`` (n,) of the way from ``R0`` to ``R1`` (B, 3, 3) each:
     ``R0 · exp(frac · log(R0ᵀ R1))``, what scipy's ``Slerp`` between the two computes, for every pair
     at once."""
@@ -143,7 +144,7 @@ def slerp(R0: np.ndarray, R1: np.ndarray, frac: np.ndarray) -> np.ndarray:
     return (start * turn).as_matrix().reshape(B, n, 3, 3)
 
 
-def progress(before: np.ndarray, path: np.ndarray) -> np.ndarray:
+def progress(before: F64Array, path: F64Array) -> F64Array:
     """(n,) how far along ``path`` (n, 3) each frame is, from ``before`` (3,): arc length so far over the
     whole, 1 at the last frame; equal steps when the path does not move."""
     steps = np.linalg.norm(np.diff(np.concatenate([before[None], path]), axis=0), axis=1)
@@ -155,7 +156,7 @@ def progress(before: np.ndarray, path: np.ndarray) -> np.ndarray:
     return w
 
 
-def frame_steps(robot_motion: np.ndarray, src: SourceEpisode) -> np.ndarray:
+def frame_steps(robot_motion: F64Array, src: SourceEpisode) -> F64Array:
     """(B, T) how far (m) the end-effector moves into each frame of the ``B`` generated episodes with
     robot motions ``robot_motion`` (B, T, 4, 4): frame ``t`` from frame ``t - 1``, frame 0 from the pose
     before the episode (0 when frame 0 is the start pose itself)."""
@@ -164,6 +165,6 @@ def frame_steps(robot_motion: np.ndarray, src: SourceEpisode) -> np.ndarray:
     return np.linalg.norm(np.diff(np.concatenate([before, p], axis=1), axis=1), axis=-1)
 
 
-def source_steps(src: SourceEpisode) -> np.ndarray:
+def source_steps(src: SourceEpisode) -> F64Array:
     """(T,) how far (m) the source's end-effector moves into each of its frames (``frame_steps``)."""
     return frame_steps(np.broadcast_to(np.eye(4), (1, len(src.T_base_ee), 4, 4)), src)[0]
