@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal, TypedDict
 
 import numpy as np
 from pydantic import ValidationError
 
 from schemas.annotation import Annotation, Box, ObjectLabel, Stage
+from schemas.arrays import F32Array
+from schemas.episode import Episode
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec, Rest, StageSpec
 from umigen.generation.segments import carries
@@ -16,13 +19,23 @@ from umigen.segmentation.auto import closed_frames, closing_events
 from umigen.segmentation.boxes import in_box
 
 
+class Contact(TypedDict, total=False):
+    """How a skill holds its object: the ``contact``, ``grasp_frame`` and ``release_frame`` of its
+    ``Stage`` (left out: the stage's default)."""
+
+    contact: Literal["grasp", "push"]
+    grasp_frame: int
+    release_frame: int | None
+
+
 def annotation_from_spec(
     spec: GenerationSpec, index: int, n_sources: int, src: SourceEpisode, spec_path: Path | str
 ) -> Annotation:
     """Stages and first-frame boxes of source ``index`` of ``n_sources``, checked."""
     ep = src.episode
     T = ep.length
-    stages, start = [], 0
+    stages: list[Stage] = []
+    start = 0
     for i, st in enumerate(spec.stages):
         end = st.until if st.until is not None else T
         if end > T:
@@ -36,7 +49,7 @@ def annotation_from_spec(
         manipulated = st.kind == "skill" and any(
             o.name == st.object and o.role == "manipulated" for o in spec.objects
         )
-        held = {}
+        held: Contact = {}
         if manipulated and spec.rest == "static":
             held = _contact(ep, st, start, end, spec_path, i)
         try:
@@ -79,7 +92,7 @@ def _object_label(
     return ObjectLabel(name=obj.name, role=obj.role, box=box, yaw_rad=yaw)
 
 
-def _check_boxes_hold_points(ann: Annotation, ep, rest: Rest, spec_path: Path | str) -> None:
+def _check_boxes_hold_points(ann: Annotation, ep: Episode, rest: Rest, spec_path: Path | str) -> None:
     """Each box must hold a point of the frames its object is labelled from at rest: the first
     (``rest: robot``, a fixed camera segments it there), or every frame before it moves with the
     end-effector (``rest: static``: a wrist camera may come upon the object only during the approach)."""
@@ -94,7 +107,7 @@ def _check_boxes_hold_points(ann: Annotation, ep, rest: Rest, spec_path: Path | 
             )
 
 
-def _contact(ep, st: StageSpec, start: int, end: int, spec_path: Path | str, i: int) -> dict:
+def _contact(ep: Episode, st: StageSpec, start: int, end: int, spec_path: Path | str, i: int) -> Contact:
     """How a ``rest: static`` skill on a manipulated object holds it: ``contact``, ``grasp_frame`` and
     ``release_frame`` of its ``Stage``. Given ones are kept; a missing grasp is the first frame of the
     stage the gripper is closed (none: a push), a missing release the first frame after the grasp it is
@@ -124,7 +137,7 @@ def _contact(ep, st: StageSpec, start: int, end: int, spec_path: Path | str, i: 
     return {"contact": "grasp", "grasp_frame": grasp, "release_frame": release}
 
 
-def _reopens(gripper: np.ndarray, grasp: int) -> int | None:
+def _reopens(gripper: F32Array, grasp: int) -> int | None:
     """The first frame after ``grasp`` at which the gripper is open again (None: it never is)."""
     opened = np.flatnonzero(~closed_frames(gripper)[grasp:])
     return grasp + int(opened[0]) if opened.size else None

@@ -18,7 +18,7 @@ from pydantic import ValidationError
 from schemas.annotation import Annotation, AnnotationSet, Box
 from schemas.episode import Episode
 from schemas.errors import InputError
-from schemas.generation import GenerationSpec
+from schemas.generation import AnnotationSource, GenerationSpec
 from umigen.generation.annotate import annotation_from_spec
 from umigen.generation.plan import frame_steps, robot_motions, source_steps
 from umigen.generation.sources import ReadEpisodes, SourceEpisode, load_sources
@@ -150,21 +150,29 @@ def _annotations(spec: GenerationSpec, sources: list[SourceEpisode], spec_path: 
     src = spec.annotation
     if src is None:
         return [annotation_from_spec(spec, i, len(sources), s, spec_path) for i, s in enumerate(sources)]
-    if src.auto:
-        out = []
-        for s in sources:
-            try:
-                out.append(
-                    auto_annotation(s.episode, threshold_m=src.threshold_m, closed_when=src.closed_when)
-                )
-            except ValueError as err:
-                raise InputError(
-                    spec_path, "annotation.auto", f"episode {s.episode.meta.episode_id}: {err}"
-                ) from None
-        return out
+    if src.file is None:  # auto: true (the spec gives exactly one of the two)
+        return _auto_annotations(src, sources, spec_path)
     path = Path(src.file) if Path(src.file).is_absolute() else spec_path.parent / src.file
+    return _saved_annotations(path, sources)
+
+
+def _auto_annotations(
+    src: AnnotationSource, sources: list[SourceEpisode], spec_path: Path
+) -> list[Annotation]:
+    out: list[Annotation] = []
+    for s in sources:
+        try:
+            out.append(auto_annotation(s.episode, threshold_m=src.threshold_m, closed_when=src.closed_when))
+        except ValueError as err:
+            raise InputError(
+                spec_path, "annotation.auto", f"episode {s.episode.meta.episode_id}: {err}"
+            ) from None
+    return out
+
+
+def _saved_annotations(path: Path, sources: list[SourceEpisode]) -> list[Annotation]:
     saved = read_annotations(path)
-    out = []
+    out: list[Annotation] = []
     for s in sources:
         ann = saved.for_episode(s.episode.meta.episode_id)
         if ann is None:

@@ -22,6 +22,7 @@ from typing import Literal
 import numpy as np
 
 from schemas.annotation import Annotation, Box, ObjectLabel, Stage
+from schemas.arrays import BoolArray, FloatArray
 from schemas.episode import Episode
 from umigen.geometry import persistent_voxel_indices, pose7_to_matrix
 
@@ -36,7 +37,7 @@ SCENE_FRAMES = 16
 SCENE_MIN_VIEWS = 2
 
 
-def closed_frames(gripper: np.ndarray, closed_when: Literal["low", "high"] = "low") -> np.ndarray:
+def closed_frames(gripper: FloatArray, closed_when: Literal["low", "high"] = "low") -> BoolArray:
     """(T,) bool: the frames the gripper is closed, its signal on the ``closed_when`` side of the middle
     of its range. Raises ``ValueError`` when the signal never changes."""
     g = np.asarray(gripper, dtype=np.float64)
@@ -47,13 +48,13 @@ def closed_frames(gripper: np.ndarray, closed_when: Literal["low", "high"] = "lo
 
 
 def gripper_events(
-    gripper: np.ndarray, closed_when: Literal["low", "high"] = "low"
+    gripper: FloatArray, closed_when: Literal["low", "high"] = "low"
 ) -> tuple[int, int | None]:
     """``(close, open)``: the first frame the gripper is closed after being open, then open again."""
     return closing_events(closed_frames(gripper, closed_when))
 
 
-def closing_events(closed: np.ndarray) -> tuple[int, int | None]:
+def closing_events(closed: BoolArray) -> tuple[int, int | None]:
     """``gripper_events`` of a (T,) bool closed-state array."""
     first_open = int(np.argmax(~closed))
     if closed[first_open]:

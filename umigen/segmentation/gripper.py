@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from schemas.annotation import Box
+from schemas.arrays import FloatArray, IntArray
 from umigen.segmentation.auto import closed_frames
 
 VOXEL_M = 0.01
@@ -22,7 +23,7 @@ MIN_FRAMES = 5
 MARGIN_M = 0.005
 
 
-def gripper_runs(gripper: np.ndarray | None, length: int) -> list[np.ndarray]:
+def gripper_runs(gripper: FloatArray | None, length: int) -> list[IntArray]:
     """Frame index arrays over which the gripper keeps one state (closed, open); one run of every frame
     when there is no signal or it never changes."""
     if gripper is None:
@@ -34,7 +35,7 @@ def gripper_runs(gripper: np.ndarray | None, length: int) -> list[np.ndarray]:
     return [np.flatnonzero(closed), np.flatnonzero(~closed)]
 
 
-def persistent_points(points_cam: np.ndarray, counts: np.ndarray, frames: np.ndarray) -> np.ndarray:
+def persistent_points(points_cam: FloatArray, counts: IntArray, frames: IntArray) -> FloatArray:
     """(P, 3) the camera-frame points of ``frames`` (of ``points_cam`` (T, N, 3), the first ``counts[t]``
     real) lying in voxels occupied in at least ``PERSISTENT_SHARE`` of those frames."""
     keys, owners = [], []
@@ -53,14 +54,14 @@ def persistent_points(points_cam: np.ndarray, counts: np.ndarray, frames: np.nda
     return points[steady[voxel_id]]
 
 
-def camera_travel_m(T_base_cam: np.ndarray, frames: np.ndarray) -> float:
+def camera_travel_m(T_base_cam: FloatArray, frames: IntArray) -> float:
     """The largest distance the camera centre gets from where it is at ``frames[0]``."""
     centres = T_base_cam[frames, :3, 3]
     return float(np.linalg.norm(centres - centres[0], axis=1).max())
 
 
 def gripper_box_from_views(
-    points_cam: np.ndarray, counts: np.ndarray, T_base_cam: np.ndarray, gripper: np.ndarray | None
+    points_cam: FloatArray, counts: IntArray, T_base_cam: FloatArray, gripper: FloatArray | None
 ) -> Box:
     """The camera-frame box of the gripper's points (module docstring), from a wrist camera's clouds
     ``points_cam`` (T, N, 3) (first ``counts[t]`` real) at poses ``T_base_cam`` (T, 4, 4) and the gripper
