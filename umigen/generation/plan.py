@@ -109,7 +109,7 @@ def robot_motions(
         else:
             nxt = object_motion[ann.stages[k + 1].skill_object]
             at_start = s == 0 and src.T_pre is None  # frame 0 is the start pose itself
-            before = T_ee[s - 1] if s > 0 else (T_ee[0] if src.T_pre is None else src.T_pre)
+            before = T_ee[s - 1] if s > 0 else src.T_start
             start = (prev @ before)[:, :3, 3]
             goal = (nxt @ T_ee[e - 1])[:, :3, 3]
             n = e - s - at_start

@@ -34,6 +34,11 @@ class SourceEpisode:
     T_base_cam: F64Array | None = None
     wrist: bool = False
 
+    @property
+    def T_start(self) -> F64Array:
+        """(4, 4) the pose the episode starts from: ``T_pre``, else (absolute actions) frame 0 itself."""
+        return self.T_base_ee[0] if self.T_pre is None else self.T_pre
+
     def points_cam(self) -> FloatArray:
         """(T, N, 3) the source's points in its camera frame (``point_cloud_cam``, else the base-frame
         cloud seen from ``T_base_cam``)."""

@@ -18,6 +18,7 @@ import dataclasses
 import numpy as np
 
 from schemas.annotation import Annotation
+from schemas.arrays import F32Array, F64Array, FloatArray, IntArray
 from schemas.episode import Episode, EpisodeMeta, Lineage
 from schemas.generation import GenerationSpec
 from schemas.transform import Transform
@@ -31,12 +32,12 @@ from umigen.geometry import apply, matrix_to_pose7, matrix_to_rot6d, rot6d_to_ma
 
 
 def moved_vectors(
-    vectors: np.ndarray,
-    robot_motion: np.ndarray,
+    vectors: FloatArray,
+    robot_motion: F64Array,
     position: tuple[int, int],
     rotation6d: tuple[int, int] | None,
     as_point: bool,
-) -> np.ndarray:
+) -> F64Array:
     """(B, T, D) copies of ``vectors`` (T, D) whose ``position`` dims (a point when ``as_point``, else a
     displacement) and ``rotation6d`` dims move with ``robot_motion`` (B, T, 4, 4)."""
     out = np.repeat(vectors[None].astype(np.float64), robot_motion.shape[0], axis=0)
@@ -51,8 +52,8 @@ def moved_vectors(
 
 
 def generated_actions(
-    src: SourceEpisode, ann: Annotation, robot_motion: np.ndarray, spec: GenerationSpec
-) -> np.ndarray:
+    src: SourceEpisode, ann: Annotation, robot_motion: F64Array, spec: GenerationSpec
+) -> F64Array:
     """(B, T, A) for robot motions ``robot_motion`` (B, T, 4, 4): absolute targets move with the frame
     they lead to (``tracking: fitted``: plus the lead a lagging controller needs for the motion
     generation adds, ``lagged_lead``); delta xyz follow the new path."""
@@ -70,13 +71,13 @@ def generated_actions(
     for stage in ann.stages:
         if stage.kind == "motion":
             s, e = stage.start, stage.end
-            before = T_base_ee[:, s - 1, None, :3, 3] if s else src.T_pre[None, None, :3, 3]
+            before = T_base_ee[:, s - 1, None, :3, 3] if s else src.T_start[None, None, :3, 3]
             path = np.concatenate([np.broadcast_to(before, (B, 1, 3)), T_base_ee[:, s:e, :3, 3]], axis=1)
             out[:, s:e, lo:hi] = np.diff(path, axis=1)
     return out
 
 
-def lagged_lead(src: SourceEpisode, robot_motion: np.ndarray, tracking: Tracking) -> np.ndarray:
+def lagged_lead(src: SourceEpisode, robot_motion: F64Array, tracking: Tracking) -> F64Array:
     """(B, T, 3) what to add to the moved targets so a controller that tracks as ``tracking`` says
     follows the path of robot motions ``robot_motion`` (B, T, 4, 4). The path's shift from the source's,
     ``s(t)``, grows by ``ds(t) = s(t+1) - s(t)`` into each frame; by linearity the controller adds that
@@ -91,7 +92,7 @@ def lagged_lead(src: SourceEpisode, robot_motion: np.ndarray, tracking: Tracking
     return (ds - tracking.momentum * before) / tracking.gain - ds
 
 
-def moved_clouds(src: SourceEpisode, labels: np.ndarray, segment_motion: np.ndarray, n: int) -> Clouds:
+def moved_clouds(src: SourceEpisode, labels: IntArray, segment_motion: F64Array, n: int) -> Clouds:
     """VAO off: every source point moved by its segment's motion ``segment_motion`` (B, T, S, 4, 4),
     farthest-point sampled to ``n`` when the source's clouds hold another number of points."""
     ep = src.episode
@@ -119,10 +120,10 @@ class GeneratedArrays:
     (B, T, 4, 4) (None: the camera's pose is unknown)."""
 
     clouds: Clouds
-    state: np.ndarray
-    action: np.ndarray
-    ee_pose: np.ndarray | None
-    T_base_cam: np.ndarray | None
+    state: F64Array
+    action: F64Array
+    ee_pose: F32Array | None
+    T_base_cam: F64Array | None
 
     def episode(self, b: int, meta: EpisodeMeta, source: Episode) -> Episode:
         """Episode ``b`` of the batch, with ``meta``; gripper and timestamps are the ``source``'s."""
