@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from schemas import InputError
-from schemas.annotation import Annotation, AnnotationSet, Box, ObjectLabel
+from schemas.annotation import Annotation, AnnotationSet, Box, ObjectLabel, Stage
 from tests.generation.synthetic import GRASP, OBJECT_CENTRE, TARGET_CENTRE, synthetic_episode, synthetic_spec
 from umigen.calibration import IngestOptions, calibrate_session
 from umigen.example import GroundTruth
@@ -62,6 +62,12 @@ def test_an_edited_annotation_with_a_gap_is_refused(episode, tmp_path):
     path.write_text(text)
     with pytest.raises(InputError, match=r"annotations.json: annotations.0: stage 0 must start at frame 0"):
         read_annotations(path)
+
+
+def test_a_skill_stage_moves_with_its_object_and_a_motion_stage_with_none():
+    assert Stage(kind="skill", start=0, end=5, object="cube").skill_object == "cube"
+    with pytest.raises(ValueError, match=r"stage \[5, 9\) is a motion stage: it moves with no object"):
+        _ = Stage(kind="motion", start=5, end=9).skill_object
 
 
 def test_a_gripper_that_never_closes_cannot_be_annotated():

@@ -81,6 +81,16 @@ def test_an_absolute_action_demo_starts_at_the_source_start_pose(replan):
         np.testing.assert_allclose(g.agent_pos[0], ep.agent_pos[0], atol=1e-6)
 
 
+def test_a_source_starts_from_the_pose_before_its_first_delta_action_or_else_at_its_first_frame():
+    ep = synthetic_episode()
+    absolute = source_episode(ep, synthetic_spec())
+    np.testing.assert_array_equal(absolute.T_start, absolute.T_base_ee[0])
+    delta = source_episode(ep, synthetic_spec(action={"position": [0, 3], "kind": "delta"}))
+    assert delta.T_pre is not None
+    np.testing.assert_array_equal(delta.T_start, delta.T_pre)
+    np.testing.assert_allclose(delta.T_start[:3, 3], ep.agent_pos[0, :3] - ep.action[0, :3], atol=1e-6)
+
+
 def test_an_absolute_action_demo_reaches_the_moved_grasp_approach_at_the_end_of_its_first_motion():
     ep, (g,) = _generate(placements=[{"cube": [0.05, -0.03, 0.0]}])
     np.testing.assert_allclose(g.ee_pose[3, :3], ep.ee_pose[3, :3] + [0.05, -0.03, 0.0], atol=1e-6)
