@@ -17,6 +17,7 @@ from prefect.events import DeploymentEventTrigger
 from flows.events import SESSION_COLLECTED
 from flows.models import RegenerateParams
 from flows.regenerate import regenerate
+from flows.runtime import synchronous
 
 ROOT = Path(__file__).resolve().parents[1]
 ENTRYPOINT = "flows/regenerate.py:regenerate"
@@ -52,7 +53,10 @@ def deployment_kwargs(params: RegenerateParams, cron: str | None) -> dict[str, d
 
 def served_deployments(params: RegenerateParams, cron: str | None = DEFAULT_CRON) -> list[RunnerDeployment]:
     """Deployments for ``prefect.serve`` (runs execute in subprocesses of the serving process)."""
-    return [regenerate.to_deployment(name=name, **kw) for name, kw in deployment_kwargs(params, cron).items()]
+    return [
+        synchronous(regenerate.to_deployment(name=name, **kw))
+        for name, kw in deployment_kwargs(params, cron).items()
+    ]
 
 
 def ensure_process_pool(pool: str) -> None:
@@ -75,7 +79,7 @@ def deploy_to_pool(params: RegenerateParams, pool: str, cron: str | None = DEFAU
     """Register both deployments on the ``process`` work pool ``pool`` (code from this checkout);
     returns their ids. A ``prefect worker start --pool <pool>`` runs them."""
     ensure_process_pool(pool)
-    source = regenerate.from_source(source=str(ROOT), entrypoint=ENTRYPOINT)
+    source = synchronous(regenerate.from_source(source=str(ROOT), entrypoint=ENTRYPOINT))
     return [
         str(
             source.deploy(

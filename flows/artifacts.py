@@ -17,6 +17,7 @@ from prefect.artifacts import (
     update_progress_artifact,
 )
 
+from flows.runtime import synchronous
 from schemas.annotation import Annotation, AnnotationSet
 from schemas.errors import InputError
 
@@ -26,7 +27,7 @@ class FanoutProgress:
 
     def __init__(self, key: str, total: int, description: str) -> None:
         self.total, self.done = max(total, 1), 0
-        self.id: UUID = create_progress_artifact(progress=0.0, key=key, description=description)
+        self.id: UUID = synchronous(create_progress_artifact(progress=0.0, key=key, description=description))
 
     def advance(self) -> None:
         self.done += 1

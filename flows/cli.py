@@ -11,7 +11,7 @@ import atexit
 import os
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import typer
 
@@ -59,12 +59,19 @@ Workers = Annotated[
 ]
 
 
+def _runner_kind(runner: str) -> Literal["thread", "dask"]:
+    from schemas.errors import InputError
+
+    if runner == "thread" or runner == "dask":
+        return runner
+    raise InputError("<command line>", "--runner", f"expected thread or dask, got {runner!r}")
+
+
 def _runner(runner: str, address: str | None, workers: int | None):
     from flows.runtime import task_runner
     from schemas.errors import InputError
 
-    if runner not in ("thread", "dask"):
-        raise InputError("<command line>", "--runner", f"expected thread or dask, got {runner!r}")
+    _runner_kind(runner)
     if workers is not None and workers < 1:
         raise InputError("<command line>", "--workers", f"expected at least 1, got {workers}")
     return task_runner(runner, address, workers)
@@ -439,10 +446,12 @@ def pipeline(
             )
         if spec is not None:
             check_template(spec)
-        if evaluate and not (task and robot):
-            raise InputError("<command line>", "--task/--robot", "required with --evaluate")
+        evaluation = None
         if evaluate:
+            if not (task and robot):
+                raise InputError("<command line>", "--task/--robot", "required with --evaluate")
             check_sim_choices(task, robot, robot_flag="--robot")
+            evaluation = EvalParams(tasks=task, robots=robot, trials=trials)
         _runner(runner, address, workers)
         params = PipelineParams(
             sessions=sessions or None,
@@ -451,11 +460,11 @@ def pipeline(
             out=out,
             recorded=recorded,
             n_demos=n_demos,
-            runner=runner,
+            runner=_runner_kind(runner),
             address=address,
             workers=workers,
             train=TrainSettings(policy=policy, steps=steps) if train else None,
-            evaluate=EvalParams(tasks=task, robots=robot, trials=trials) if evaluate else None,
+            evaluate=evaluation,
             results=results,
         )
         session.ready()

@@ -16,8 +16,8 @@ import os
 import sys
 
 from distributed import WorkerPlugin
-from prefect_dask import DaskTaskRunner
 from prefect_dask.client import PrefectDaskClient
+from prefect_dask.task_runners import DaskTaskRunner
 
 SHADOWED = ("storage",)
 """Top-level packages of ours whose names a worker's local directory shadows."""

@@ -70,22 +70,24 @@ def tables(
             "configs": names(configs) if configs else None,
             "arms": [a for a in names(arms) if a != "none"] if arms else None,
         }
-        params = TablesParams(
-            **{k: v for k, v in chosen.items() if v is not None},
-            demos=demos,
-            preset=preset,
-            steps=steps,
-            batch_size=batch_size,
-            trials=trials,
-            seed=seed,
-            threads=threads,
-            workers=workers,
-            checkpoint_every=checkpoint_every,
-            device=device,
-            machine=machine,
-            work_dir=work_dir,
-            out=out,
-            results=results,
+        params = TablesParams.model_validate(
+            {k: v for k, v in chosen.items() if v is not None}
+            | {
+                "demos": demos,
+                "preset": preset,
+                "steps": steps,
+                "batch_size": batch_size,
+                "trials": trials,
+                "seed": seed,
+                "threads": threads,
+                "workers": workers,
+                "checkpoint_every": checkpoint_every,
+                "device": device,
+                "machine": machine,
+                "work_dir": work_dir,
+                "out": out,
+                "results": results,
+            }
         )
         session.ready()
         r = tables_flow(params)

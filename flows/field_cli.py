@@ -165,7 +165,7 @@ def record(
                 task=task,
                 duration_s=duration,
                 max_frames=max_frames,
-                size=(width, height) if width is not None else None,
+                size=(width, height) if width is not None and height is not None else None,
                 fps=fps,
                 tick=tick,
             )
@@ -229,7 +229,7 @@ def deploy(
 
         request = DeployRequest(
             checkpoint=checkpoint, robot=robot, steps=steps, dry_run=dry_run, seed=seed,
-            workspace_m=(tuple(workspace[:3]), tuple(workspace[3:])) if workspace else None,
+            workspace_m=(workspace[:3], workspace[3:]) if workspace else None,
             max_speed_m_s=max_speed, max_rotation_deg_s=max_rotation, rate_hz=rate,
             host=host, calibration=calibration, gripper_pin=gripper_pin,
             gripper_closed_below_m=gripper_closed_below, base_pose=base_pose, camera_bag=camera_bag,

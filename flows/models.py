@@ -232,7 +232,7 @@ class TablesParams(_Params):
             "tasks": tables.TASKS,
             "configs": tuple(tables.CONFIGS),
             "arms": tuple(a for a in tables.ARMS if a != tables.TRAINED_ON),
-        }[info.field_name]
+        }[str(info.field_name)]
         unknown = [n for n in names if n not in known]
         if unknown:
             raise ValueError(f"expected some of {', '.join(known)}, got {', '.join(unknown)}")

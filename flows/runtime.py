@@ -30,8 +30,11 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Coroutine
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 QUIET_ENV = {
     "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
@@ -51,6 +54,15 @@ SERVER_START_TIMEOUT_S = 120.0
 QUIET_LOGGERS = ("robosuite_logs",)
 """Libraries' own console loggers the command keeps off the terminal unless ``--verbose``: robosuite's
 import-time warnings (no private macro file, robosuite_models, mink) and controller notes."""
+
+
+def synchronous(value: T | Coroutine[Any, Any, T]) -> T:
+    """What a Prefect call made from synchronous code returned: its value (Prefect's "sync compatible"
+    functions are typed as returning either it or a coroutine)."""
+    if isinstance(value, Coroutine):
+        value.close()
+        raise TypeError("a Prefect call made from synchronous code returned a coroutine")
+    return value
 
 
 def configure_prefect(verbose: bool) -> None:
@@ -138,7 +150,10 @@ def temporary_server() -> ServerProcess:
     """Prefect's own temporary ("ephemeral") API app under uvicorn, without the UI: what Prefect
     starts by itself without ``PREFECT_API_URL``, started here so that its start-up can overlap."""
     port = _free_port()
-    prefect_dir = Path(importlib.util.find_spec("prefect").origin).parent
+    spec = importlib.util.find_spec("prefect")  # found, not imported: the import is what overlaps
+    if spec is None or spec.origin is None:
+        raise RuntimeError("prefect is not installed")
+    prefect_dir = Path(spec.origin).parent
     env = {**os.environ, "PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1"}
     env.pop("PREFECT_API_URL", None)
     app = ["--app-dir", str(prefect_dir.parent), "--factory", "prefect.server.api.server:create_app"]

@@ -205,9 +205,8 @@ def spatial_flow(params: SpatialParams) -> SpatialResult:
         futures = {name: _train(params, name, datasets[name][0]) for name in wave}
         for name, future in futures.items():
             checkpoints[name], state = future.result(), future.state
-            say(
-                f"{config.task} train {name}: {shown(str(checkpoints[name]))} ({state.name or state.type.value})"
-            )
+            how = state.name or state.type.value
+            say(f"{config.task} train {name}: {shown(str(checkpoints[name]))} ({how.lower()})")
     stages.end()
 
     stages.start("evaluate")

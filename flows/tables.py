@@ -57,7 +57,7 @@ def planned(params: TablesParams, config: str) -> list[Planned]:
     """The cells one configuration fills: its Table 1 cell, and for W-DP3 Table 2's (Panda first)."""
     cells: list[Planned] = [("table1", config)]
     if config == tables.CROSS_ARM_CONFIG and params.arms:
-        cells += [("table2", arm) for arm in (tables.TRAINED_ON, *params.arms)]
+        cells.extend(("table2", arm) for arm in (tables.TRAINED_ON, *params.arms))
     return cells
 
 

@@ -4,7 +4,8 @@ Shapes (T frames, N points per frame):
 
 - ``point_cloud``      (T, N, 6) float32: xyz in the base frame + rgb 0–255
 - ``point_cloud_cam``  (T, N, 6) float32 or None: the same points in the camera frame
-- ``point_count``      (T,) int32: how many leading points of each frame are real (the rest is padding)
+- ``point_count``      (T,) int32: how many leading points of each frame are real (the rest
+  is padding; not given: every point real)
 - ``agent_pos``        (T, S) float32: proprioceptive state as the source defines it
 - ``action``           (T, A) float32: action as the source defines it
 - ``ee_pose``          (T, 7) float32 or None: ``T_base_ee`` as xyz + qxyzw
@@ -98,7 +99,7 @@ class Episode:
     point_cloud: F32Array
     agent_pos: F32Array
     action: F32Array
-    point_count: I32Array | None = None
+    point_count: I32Array = field(default_factory=lambda: np.empty(0, np.int32))  # empty: every point real
     point_cloud_cam: F32Array | None = None
     ee_pose: F32Array | None = None
     cam_pose: F32Array | None = None
@@ -112,7 +113,7 @@ class Episode:
         T, N = self.point_cloud.shape[:2]
         if T == 0:
             raise ValueError("Episode has no frames")
-        if self.point_count is None:
+        if not isinstance(cast(object, self.point_count), np.ndarray) or self.point_count.size == 0:
             self.point_count = np.full(T, N, dtype=np.int32)
         _check("point_cloud", self.point_cloud, (T, N, 6), np.float32, False)
         _check("point_count", self.point_count, (T,), np.int32, False)

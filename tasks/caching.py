@@ -102,7 +102,7 @@ def _feed(h: Any, value: Any) -> None:
         _chunk(h, b"e", episode_hash(value).encode())
     elif isinstance(value, np.ndarray):
         _chunk(h, b"a", f"{value.dtype.str}{value.shape}".encode())
-        data = memoryview(np.ascontiguousarray(value))
+        data = np.ascontiguousarray(value).data
         h.update(b"b" + data.nbytes.to_bytes(8, "little"))
         h.update(data)
     elif isinstance(value, Path):
@@ -270,9 +270,13 @@ class CacheKeys(LocalFileSystem):
     _block_type_name = "UMIGen cache keys"
     results: str
 
+    @property
+    def folder(self) -> Path:
+        """The key folder."""
+        return Path(self.basepath or ".").expanduser().resolve()
+
     def _resolve_path(self, path: str) -> Path:
-        base = Path(self.basepath or ".").expanduser().resolve()
-        return base if path is None else base / Path(path).name
+        return self.folder if path is None else self.folder / Path(path).name
 
     def read_path(self, path: str, _sync: bool = True) -> bytes:
         where = self._resolve_path(path)
@@ -381,7 +385,7 @@ def clean(results: Path | str | None = None) -> Cleaned:
     root = results_dir(results)
     folders, keys = _stores(root)
     counts, total = {}, 0
-    for name, folder in (("keys", Path(keys.basepath)), ("results", folders)):
+    for name, folder in (("keys", keys.folder), ("results", folders)):
         files = [f for f in folder.rglob("*") if f.is_file()] if folder.is_dir() else []
         total += sum(f.stat().st_size for f in files)
         counts[name] = len(files)
@@ -392,6 +396,7 @@ def clean(results: Path | str | None = None) -> Cleaned:
 def bind(task: Task, results: Path | str | None) -> Task:
     """``task`` with its results and cache keys under ``results`` (None: the default dir)."""
     results_folder, keys = _stores(results_dir(results))
-    return task.with_options(
-        result_storage=results_folder, cache_policy=task.cache_policy.configure(key_storage=keys)
-    )
+    policy = task.cache_policy
+    if not isinstance(policy, CachePolicy):
+        raise TypeError(f"task {task.name} has no cache policy to bind")
+    return task.with_options(result_storage=results_folder, cache_policy=policy.configure(key_storage=keys))

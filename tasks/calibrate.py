@@ -51,26 +51,31 @@ def _previous(inputs: CalibrationInputs, name: str, flag: str):
     return getattr(old, name).as_array(), solve
 
 
+def _both(a: Path | None, b: Path | None, flags: str, solve: str) -> tuple[Path, Path] | None:
+    """The pair of inputs one solve needs (None: neither given); one given alone is refused."""
+    if a is None and b is None:
+        return None
+    if a is None or b is None:
+        raise InputError("<command line>", flags, f"{solve} needs both")
+    return a, b
+
+
 def calibrate(out: Path, inputs: CalibrationInputs) -> Calibration:
     """Solve what ``inputs`` allow, keep the rest from ``inputs.start_from``, write ``out``; nothing is
     written when a solve is refused."""
-    if (inputs.hand_eye_session is None) != (inputs.board is None):
-        raise InputError("<command line>", "--session/--board", "the hand-eye solve needs both")
-    if (inputs.touches is None) != (inputs.touch_poses is None):
-        raise InputError("<command line>", "--touches/--touch-poses", "the point fit needs both")
-    if inputs.touches is not None and inputs.board_pose is not None:
+    session_board = _both(inputs.hand_eye_session, inputs.board, "--session/--board", "the hand-eye solve")
+    touches = _both(inputs.touches, inputs.touch_poses, "--touches/--touch-poses", "the point fit")
+    if touches is not None and inputs.board_pose is not None:
         raise InputError("<command line>", "--board-pose", "give --touches or --board-pose, not both")
     ee = solves.mount_offsets(inputs.mount) if inputs.mount else _previous(inputs, "T_tracker_ee", "--mount")
     hand_eye = None
-    if inputs.hand_eye_session is not None:
-        hand_eye = solves.hand_eye(
-            inputs.hand_eye_session, inputs.board, inputs.hand_eye_limits(), inputs.stride
-        )
+    if session_board is not None:
+        hand_eye = solves.hand_eye(*session_board, inputs.hand_eye_limits(), inputs.stride)
         cam = (hand_eye.T_tracker_cam, hand_eye.solve)
     else:
         cam = _previous(inputs, "T_tracker_cam", "--session")
-    if inputs.touches is not None:
-        base = solves.touched_points(inputs.touches, inputs.touch_poses, ee[0], inputs.touch_limits())
+    if touches is not None:
+        base = solves.touched_points(*touches, ee[0], inputs.touch_limits())
     elif inputs.board_pose is not None:
         if hand_eye is None:
             raise InputError(

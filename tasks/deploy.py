@@ -6,10 +6,14 @@ import contextlib
 import dataclasses
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from schemas.errors import InputError
 from schemas.robot import RobotBase, RobotLimits
 from tasks.optional import require
+
+if TYPE_CHECKING:
+    from umigen.robot.deploy import DeployResult
 
 UR_ROBOTS = ("ur3", "ur3e", "ur5", "ur5e", "ur10", "ur10e", "ur16e", "ur20")
 ROBOTS = (*UR_ROBOTS, "sim")
@@ -78,7 +82,7 @@ def limits_of(request: DeployRequest, default_box, default_rate_hz: float) -> Ro
     )
 
 
-def run_deploy(request: DeployRequest, report: Callable) -> object:
+def run_deploy(request: DeployRequest, report: Callable) -> DeployResult:
     """Load the checkpoint, build the backend, run; returns ``umigen.robot.deploy.DeployResult``."""
     check_request(request)
     policy = require("umigen.policy.checkpoint", "load_policy", "policy")(request.checkpoint)
@@ -86,7 +90,7 @@ def run_deploy(request: DeployRequest, report: Callable) -> object:
     return run(request, policy, report)
 
 
-def _in_simulation(request: DeployRequest, policy, report: Callable) -> object:
+def _in_simulation(request: DeployRequest, policy, report: Callable) -> DeployResult:
     spec = require("umigen.sim.spec", "task_spec", "sim")(request.sim_task)
     limits = limits_of(request, spec.workspace, require("umigen.sim.spec", "CONTROL_FREQ_HZ", "sim"))
     points = require("umigen.policy.rollout", "observed_points", "policy")(policy.config)
@@ -98,7 +102,7 @@ def _in_simulation(request: DeployRequest, policy, report: Callable) -> object:
                   dry_run=request.dry_run, report=report)  # fmt: skip
 
 
-def _on_the_arm(request: DeployRequest, policy, report: Callable) -> object:
+def _on_the_arm(request: DeployRequest, policy, report: Callable) -> DeployResult:
     from umigen.calibration.apply import IngestOptions
     from umigen.io.session_folder import read_calibration
     from umigen.io.yaml_model import read_yaml_model
@@ -107,6 +111,8 @@ def _on_the_arm(request: DeployRequest, policy, report: Callable) -> object:
     from umigen.robot.ur_rtde_backend import GripperOutput, URBackend
     from umigen.robot.wrist_camera import WristCamera
 
+    if request.host is None or request.calibration is None:
+        raise InputError("<command line>", "--host/--calibration", f"required with --robot {request.robot}")
     calibration = read_calibration(request.calibration)
     limits = limits_of(request, None, UR_RATE_HZ)
     T_base_robot = (

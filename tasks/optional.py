@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
 from typing import Any
 
 
@@ -11,7 +10,7 @@ class UnavailableError(RuntimeError):
     """An optional part of UMIGen is not importable here: says which, why, and what to install."""
 
 
-def require(module: str, name: str, extra: str) -> Callable[..., Any]:
+def require(module: str, name: str, extra: str) -> Any:
     """``module.name``, or ``UnavailableError`` naming the missing piece and the extra that provides it."""
     try:
         return getattr(importlib.import_module(module), name)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,7 @@ class EpisodeScene:
     length: int
     fps: float
     timeline: Timeline
-    panels: object  # Callable[[int], list[FrameLayers]]
+    panels: Callable[[int], list[FrameLayers]]
 
     def layers(self, t: int) -> list[FrameLayers]:
         return self.panels(t)
@@ -107,8 +108,11 @@ def episode_scene(ref: str, episode_id: str, spec: Path | None = None) -> Episod
 
     job = load_job(spec_path)
     lin = ep.meta.lineage
+    source_id = lin.source_episode_id if lin.generated else episode_id
+    if source_id is None:
+        raise InputError(ref, "lineage.source_episode_id", f"generated episode {episode_id} names no source")
     try:
-        i = gv.source_index(job, lin.source_episode_id if lin.generated else episode_id)
+        i = gv.source_index(job, source_id)
     except KeyError as err:
         raise InputError(spec_path, "source", str(err.args[0])) from None
     src = job.sources[i].episode
@@ -120,6 +124,8 @@ def episode_scene(ref: str, episode_id: str, spec: Path | None = None) -> Episod
         return EpisodeScene(
             episode_id, ep.length, fps, line, lambda t: [episode_frame(ep, t, labels, boxes, src_title)]
         )
+    if lin.placement_id is None or lin.perturbation_id is None:
+        raise InputError(ref, "lineage.placement_id", f"generated episode {episode_id} names no placement")
     moved = gv.variant_points(job, i, lin.placement_id, lin.perturbation_id)
     placed = gv.object_boxes(job, i, ep.meta.placement)
     gen_title = f"{episode_id}" + (" (grey: removed by VAO)" if lin.vao else "")

@@ -15,7 +15,7 @@ points:                                                # corners and edge midpoi
   - [0.1, 0.1]
 perturbation: {spacing_m: 0.015}
 evaluation: {trials: 10, radius_m: 0.015, random_trials: 30, arms: [UR5e, Kinova3, IIWA], workers: 2}
-train: {preset: cpu, steps: 3000, batch_size: 64, seed: 42, checkpoint_every: 500, threads: 1, lanes: 2}
+train: {preset: cpu, steps: 2000, batch_size: 64, seed: 42, checkpoint_every: 500, threads: 1, lanes: 2}
 cloud_points: 1024
 fidelity_episodes: 12
 seed: 0
