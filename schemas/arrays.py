@@ -16,3 +16,5 @@ IntArray = NDArray[np.integer[Any]]
 I64Array = NDArray[np.int64]
 I32Array = NDArray[np.int32]
 BoolArray = NDArray[np.bool_]
+I8Array = NDArray[np.int8]
+"""Small labels (a point's segment)."""

@@ -28,6 +28,8 @@ import dataclasses
 import numpy as np
 
 from schemas.annotation import Annotation, Box
+from schemas.arrays import BoolArray, F64Array, FloatArray, I8Array, I32Array, IntArray
+from schemas.episode import Episode
 from schemas.generation import Rest
 from umigen.generation.sources import SourceEpisode
 from umigen.geometry import apply, invert
@@ -68,14 +70,15 @@ def carries(ann: Annotation, rest: Rest) -> dict[str, Carry]:
     the grasp frame (else the skill's start) to the release frame (else the end)."""
     out: dict[str, Carry] = {}
     for stage in ann.stages:
-        if stage.kind != "skill" or ann.object(stage.object).role != "manipulated" or stage.object in out:
+        name = stage.object  # a skill's (the annotation checks it names one)
+        if stage.kind != "skill" or name is None or ann.object(name).role != "manipulated" or name in out:
             continue
         if rest == "robot":
-            out[stage.object] = Carry(stage.start, ann.length)
+            out[name] = Carry(stage.start, ann.length)
         elif stage.contact != "push":
             start = stage.grasp_frame if stage.grasp_frame is not None else stage.start
             end = stage.release_frame if stage.release_frame is not None else ann.length
-            out[stage.object] = Carry(start, end)
+            out[name] = Carry(start, end)
     return out
 
 
@@ -87,7 +90,7 @@ def moving_spans(ann: Annotation, name: str) -> list[tuple[int, int]]:
     ]
 
 
-def carried_mask(src: SourceEpisode, box_frame: int, frames: slice, box: Box) -> np.ndarray:
+def carried_mask(src: SourceEpisode, box_frame: int, frames: slice, box: Box) -> BoolArray:
     """(F, N) bool: which points of ``frames`` lie in ``box`` (base frame, valid at ``box_frame``) carried
     along by the end-effector from ``box_frame`` (the box is rigidly attached to the end-effector)."""
     xyz = src.episode.point_cloud[frames, :, :3].astype(np.float64)
@@ -96,7 +99,7 @@ def carried_mask(src: SourceEpisode, box_frame: int, frames: slice, box: Box) ->
     return in_box(apply(back, xyz), box)
 
 
-def segment_labels(ann: Annotation, src: SourceEpisode, rest: Rest) -> np.ndarray:
+def segment_labels(ann: Annotation, src: SourceEpisode, rest: Rest) -> I8Array:
     """(T, N) int8 labels of the source cloud's points (the module docstring's precedence: object boxes
     at rest, then released objects, then carried ones, then the gripper box)."""
     ep = src.episode
@@ -123,9 +126,21 @@ def segment_labels(ann: Annotation, src: SourceEpisode, rest: Rest) -> np.ndarra
             labels[carry.start : carry.end][in_hand] = ROBOT
         if ann.gripper_box_cam is not None:
             labels[in_box(src.points_cam(), ann.gripper_box_cam)] = ROBOT
-    valid = np.arange(N)[None, :] < ep.point_count[:, None]
-    labels[~valid] = STATIC
+    labels[~real_points(ep)] = STATIC
     return labels
+
+
+def point_counts(ep: Episode) -> I32Array:
+    """(T,) int32 ``ep.point_count``: how many leading points of each frame are real (the rest is
+    padding)."""
+    counts = ep.point_count
+    assert counts is not None  # Episode's construction fills it in when not given
+    return counts
+
+
+def real_points(ep: Episode) -> BoolArray:
+    """(T, N) bool: which of ``ep``'s points are real, each frame's first ``point_counts``."""
+    return np.arange(ep.num_points)[None, :] < point_counts(ep)[:, None]
 
 
 def release_frames(ann: Annotation, rest: Rest) -> list[int | None]:
@@ -138,8 +153,8 @@ def release_frames(ann: Annotation, rest: Rest) -> list[int | None]:
 
 
 def segment_motions(
-    robot_motion: np.ndarray, object_motion: list[np.ndarray], releases: list[int | None]
-) -> np.ndarray:
+    robot_motion: FloatArray, object_motion: list[FloatArray], releases: list[int | None]
+) -> F64Array:
     """(B, T, S, 4, 4): per frame, each segment's rigid motion in the base frame (module docstring):
     ROBOT ``robot_motion`` (B, T, 4, 4), STATIC none, object ``k`` at rest ``object_motion[k]``
     (B, 4, 4), object ``k`` set down the robot's motion at its release frame ``releases[k]``."""
@@ -149,14 +164,15 @@ def segment_motions(
     motion[:, :, ROBOT] = robot_motion
     for k, X_k in enumerate(object_motion):
         motion[:, :, resting(k)] = X_k[:, None]
-        if releases[k] is not None:
-            motion[:, :, released(k, K)] = robot_motion[:, releases[k], None]
+        release = releases[k]
+        if release is not None:
+            motion[:, :, released(k, K)] = robot_motion[:, release, None]
     return motion
 
 
 def move_points(
-    points_base: np.ndarray, labels: np.ndarray, segment_motion: np.ndarray, out: np.ndarray | None = None
-) -> np.ndarray:
+    points_base: FloatArray, labels: IntArray, segment_motion: FloatArray, out: FloatArray | None = None
+) -> FloatArray:
     """(B, T, N, 3): each point ``points_base[t, n]`` ((T, N, 3), base frame) moved by its segment's
     motion ``segment_motion[b, t, labels[t, n]]`` ((B, T, S, 4, 4)), in float64, then stored in ``out``
     when given (any (B, T, N, 3) array, e.g. the xyz of float32 clouds: each point rounded once).

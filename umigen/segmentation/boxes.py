@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from schemas.annotation import Box
+from schemas.arrays import BoolArray, FloatArray
 
 
-def in_box(points: np.ndarray, box: Box) -> np.ndarray:
+def in_box(points: FloatArray, box: Box) -> BoolArray:
     """(...,) bool: which of ``points`` (..., 3) lie strictly inside ``box``."""
     p = np.asarray(points[..., :3], dtype=np.float64)
     lo, hi = np.asarray(box.min), np.asarray(box.max)
