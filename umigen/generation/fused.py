@@ -25,8 +25,9 @@ import dataclasses
 import numpy as np
 
 from schemas.annotation import Annotation
+from schemas.arrays import F64Array, FloatArray, I8Array, IntArray
 from schemas.generation import Rest
-from umigen.generation.segments import STATIC, carries, moving_spans, released, resting
+from umigen.generation.segments import STATIC, carries, moving_spans, real_points, released, resting
 from umigen.generation.sources import SourceEpisode
 from umigen.generation.vao import Surfels
 from umigen.geometry import apply, persistent_voxel_indices
@@ -40,7 +41,7 @@ class FusedPart:
     """Points (P, 6) of segment ``segment``, offered at generated frames ``[start, end)``, and how they
     sample their surfaces."""
 
-    points: np.ndarray
+    points: F64Array
     segment: int
     start: int
     end: int
@@ -55,7 +56,7 @@ class FusedScene:
         """The parts offered at generated frame ``t``."""
         return [p for p in self.parts if p.start <= t < p.end]
 
-    def at(self, t: int, segment_motion: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, Surfels]]:
+    def at(self, t: int, segment_motion: FloatArray) -> list[tuple[F64Array, F64Array, Surfels]]:
         """The parts valid at frame ``t`` for B variants with segment motions ``segment_motion``
         (B, S, 4, 4) at that frame: per part, xyz (B, P, 3) base frame, rgb (P, 3) and its surfels."""
         return [
@@ -64,7 +65,7 @@ class FusedScene:
         ]
 
 
-def steady_points(points: np.ndarray, frame_of: np.ndarray, min_frames: int) -> np.ndarray:
+def steady_points(points: F64Array, frame_of: IntArray, min_frames: int) -> F64Array:
     """One point (the first) of each ``FUSED_VOXEL_M`` voxel of ``points`` (P, 6) observed in at least
     ``min_frames`` distinct frames (``frame_of`` (P,): each point's frame)."""
     return points[persistent_voxel_indices(points[:, :3], frame_of, FUSED_VOXEL_M, min_frames)]
@@ -72,7 +73,8 @@ def steady_points(points: np.ndarray, frame_of: np.ndarray, min_frames: int) -> 
 
 def _runs(start: int, end: int, gaps: list[tuple[int, int]]) -> list[tuple[int, int]]:
     """``[start, end)`` less the ``gaps``, as maximal runs."""
-    out, at = [], start
+    out: list[tuple[int, int]] = []
+    at = start
     for g0, g1 in sorted(gaps):
         if g0 > at:
             out.append((at, min(g0, end)))
@@ -82,11 +84,11 @@ def _runs(start: int, end: int, gaps: list[tuple[int, int]]) -> list[tuple[int, 
     return [(a, b) for a, b in out if a < b]
 
 
-def fused_scene(ann: Annotation, src: SourceEpisode, labels: np.ndarray, rest: Rest) -> FusedScene:
+def fused_scene(ann: Annotation, src: SourceEpisode, labels: I8Array, rest: Rest) -> FusedScene:
     """The parts of the module docstring for a source with segment ``labels`` (T, N)."""
     cloud = src.episode.point_cloud.astype(np.float64)
-    T, N = cloud.shape[:2]
-    valid = np.arange(N)[None, :] < src.episode.point_count[:, None]
+    T = cloud.shape[0]
+    valid = real_points(src.episode)
     K = len(ann.objects)
     held = carries(ann, rest)
 
