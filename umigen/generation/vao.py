@@ -50,11 +50,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from schemas.arrays import BoolArray, F32Array, F64Array, FloatArray, I8Array, I32Array, I64Array, IntArray
 from schemas.camera import Intrinsics
 from schemas.episode import Episode
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec, Occlusion, VaoSpec
-from umigen.generation.segments import move_points
+from umigen.generation.segments import move_points, point_counts
 from umigen.generation.sources import SourceEpisode
 from umigen.geometry import (
     apply,
@@ -75,7 +76,7 @@ NEIGHBOURS = 4
 GRADIENT_SAFETY = 2.0
 
 
-def _splat_offsets(max_reach: int) -> tuple[np.ndarray, np.ndarray]:
+def _splat_offsets(max_reach: int) -> tuple[IntArray, F64Array]:
     """Cell offsets (O, 2) of a disc of radius ``max_reach`` and each offset's distance (O,)."""
     r = np.arange(-max_reach, max_reach + 1)
     d = np.stack(np.meshgrid(r, r, indexing="ij"), -1).reshape(-1, 2)
@@ -92,11 +93,11 @@ class Surfels:
     """How a cloud of M points samples its surfaces: each point's ``spacing_m`` (M,) and the indices of
     its nearest neighbours ``neighbours`` (M, K). Rigid motions of the cloud's parts keep both."""
 
-    spacing_m: np.ndarray
-    neighbours: np.ndarray
+    spacing_m: F64Array
+    neighbours: I64Array
 
     @classmethod
-    def of(cls, points: np.ndarray) -> Surfels:
+    def of(cls, points: FloatArray) -> Surfels:
         """Measured on ``points`` (M, 3)."""
         dist, idx = point_neighbours(points, NEIGHBOURS)
         return cls(dist[:, 1], idx)
@@ -108,7 +109,7 @@ class Surfels:
             np.concatenate([self.neighbours, other.neighbours + len(self.spacing_m)]),
         )
 
-    def depth_gradient(self, uv: np.ndarray, z: np.ndarray) -> np.ndarray:
+    def depth_gradient(self, uv: FloatArray, z: FloatArray) -> F64Array:
         """(M,) metres of depth per pixel: how fast the surface around each point recedes in the image,
         the slope of the plane through the point fitted (least squares) to its neighbours' depths over
         their pixel offsets, for the points' pixel coords ``uv`` (M, 2) and depths ``z`` (M,). Where the
@@ -128,7 +129,7 @@ class Surfels:
         return np.where(ok, np.hypot(gu, gv), steepest.max(axis=1))
 
 
-def footprint_px(spacing_m: np.ndarray, z: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
+def footprint_px(spacing_m: FloatArray, z: FloatArray, intrinsics: Intrinsics) -> F64Array:
     """(M,) each point's footprint radius in pixels, ``s · f / z``; a point without neighbours (``s``
     infinite) takes the median footprint."""
     f = 0.5 * (intrinsics.fx + intrinsics.fy)
@@ -141,14 +142,14 @@ def footprint_px(spacing_m: np.ndarray, z: np.ndarray, intrinsics: Intrinsics) -
 
 
 def zbuffer_mask(
-    uv: np.ndarray,
-    z: np.ndarray,
-    gradient: np.ndarray,
-    spacing_m: np.ndarray,
+    uv: FloatArray,
+    z: FloatArray,
+    gradient: FloatArray,
+    spacing_m: FloatArray,
     intrinsics: Intrinsics,
     min_cell_px: float = 1.0,
     margin_m: float = 0.01,
-) -> np.ndarray:
+) -> BoolArray:
     """(M,) bool: which in-view points (pixel coords ``uv`` (M, 2), depth ``z`` (M,), depth gradient
     ``gradient`` (M,) in metres per pixel, sampling spacing ``spacing_m`` (M,)) no nearer surface hides
     (module docstring)."""
@@ -170,14 +171,14 @@ def zbuffer_mask(
 
 
 def visible_points(
-    points_cam: np.ndarray,
+    points_cam: FloatArray,
     intrinsics: Intrinsics,
     depth_range_m: tuple[float, float],
     occlusion: Occlusion = "none",
     surfels: Surfels | None = None,
     min_cell_px: float = 1.0,
     margin_m: float = 0.01,
-) -> np.ndarray:
+) -> I64Array:
     """Indices (K,) of the camera-frame points (M, 3) the camera sees (``surfels``: how they sample their
     surfaces, needed by ``zbuffer``; default: measured on these points)."""
     return visible_subsets(
@@ -186,28 +187,28 @@ def visible_points(
 
 
 def visible_subsets(
-    points_cam: np.ndarray,
+    points_cam: FloatArray,
     intrinsics: Intrinsics,
     depth_range_m: tuple[float, float],
     occlusion: Occlusion = "none",
     surfels: Surfels | None = None,
     min_cell_px: float = 1.0,
     margin_m: float = 0.01,
-) -> list[np.ndarray]:
+) -> list[I64Array]:
     """Per batch row, the indices of the camera-frame points (B, M, 3) the camera sees; ``surfels`` of
     the M points is shared by the rows (they are rigid motions of one cloud's parts)."""
-    zbuffer = occlusion == "zbuffer"
-    if zbuffer and surfels is None:
+    if occlusion == "zbuffer" and surfels is None:
         surfels = Surfels.of(points_cam[0])
+    occluding = surfels if occlusion == "zbuffer" else None
     masks = visible_mask(points_cam, intrinsics, depth_range_m)
-    out = []
+    out: list[I64Array] = []
     for b, mask in enumerate(masks):
         idx = np.flatnonzero(mask)
-        if zbuffer and idx.size:
+        if occluding is not None and idx.size:
             uv, z = project_points(points_cam[b], intrinsics)
-            gradient = surfels.depth_gradient(uv, z)[idx]
+            gradient = occluding.depth_gradient(uv, z)[idx]
             seen = zbuffer_mask(
-                uv[idx], z[idx], gradient, surfels.spacing_m[idx], intrinsics, min_cell_px, margin_m
+                uv[idx], z[idx], gradient, occluding.spacing_m[idx], intrinsics, min_cell_px, margin_m
             )
             idx = idx[seen]
         out.append(idx)
@@ -219,7 +220,7 @@ def vao_intrinsics(spec: GenerationSpec, episode: Episode) -> Intrinsics | None:
     return spec.vao.intrinsics or episode.meta.intrinsics
 
 
-def generated_camera_poses(T_base_cam: np.ndarray, wrist: bool, robot_motion: np.ndarray) -> np.ndarray:
+def generated_camera_poses(T_base_cam: F64Array, wrist: bool, robot_motion: F64Array) -> F64Array:
     """(B, T, 4, 4) ``T'_base_cam`` of every generated frame, for a camera at ``T_base_cam`` (T, 4, 4) in
     the source (``sources.camera_poses``) and robot motions ``robot_motion`` (B, T, 4, 4): a wrist camera
     rides with the end-effector, ``robot_motion(t) @ T_base_cam(t)``; a fixed camera stays."""
@@ -249,7 +250,7 @@ class View:
             )
         return cls(intrinsics, spec.vao)
 
-    def sees(self, points_cam: np.ndarray, surfels: Surfels | None) -> list[np.ndarray]:
+    def sees(self, points_cam: FloatArray, surfels: Surfels | None) -> list[I64Array]:
         """Per batch row, the indices of the camera-frame points (B, M, 3) the camera sees: the crop,
         then the occlusion the options ask for (``surfels``: of the M points, for ``zbuffer``)."""
         o = self.options
@@ -269,29 +270,27 @@ class Clouds:
     """B × T fixed-size clouds: ``points`` (B, T, n, 6) float32, xyz (base frame) + rgb, of which the
     first ``counts`` (B, T) int32 are real and the rest zeros."""
 
-    points: np.ndarray
-    counts: np.ndarray
+    points: F32Array
+    counts: I32Array
 
     @classmethod
     def zeros(cls, B: int, T: int, n: int) -> Clouds:
         return cls(np.zeros((B, T, n, 6), dtype=np.float32), np.zeros((B, T), dtype=np.int32))
 
-    def sample(
-        self, b: int, t: int, points_base: np.ndarray, rgb: np.ndarray, candidates: np.ndarray
-    ) -> None:
+    def sample(self, b: int, t: int, points_base: FloatArray, rgb: FloatArray, candidates: IntArray) -> None:
         """Cloud ``(b, t)``: farthest-point samples of the ``candidates`` (K,) among ``points_base``
         (M, 3) with colours ``rgb`` (M, 3), zero-padded past the kept count (eq. ``fps``)."""
         idx = candidates[farthest_point_indices(points_base[candidates], self.points.shape[2])]
         self.put(b, t, points_base[idx], rgb[idx])
 
-    def put(self, b: int, t: int, points_base: np.ndarray, rgb: np.ndarray) -> None:
+    def put(self, b: int, t: int, points_base: FloatArray, rgb: FloatArray) -> None:
         """Cloud ``(b, t)``: ``points_base`` (K, 3) with colours ``rgb`` (K, 3), K at most n, zero-padded."""
         k = len(points_base)
         self.points[b, t, :k, :3] = points_base
         self.points[b, t, :k, 3:] = rgb
         self.counts[b, t] = k
 
-    def seen_from(self, b: int, T_base_cam: np.ndarray) -> np.ndarray:
+    def seen_from(self, b: int, T_base_cam: FloatArray) -> F32Array:
         """(T, n, 6) cloud ``b`` in the camera frame at ``T_base_cam`` (T, 4, 4), padding zero."""
         points_cam = self.points[b].copy()
         points_cam[..., :3] = apply(invert(T_base_cam), self.points[b, ..., :3])
@@ -309,16 +308,16 @@ class FramePoints:
     already moved. Only the points a variant keeps are moved into the base frame (``base``). ``rest``
     (M, 3): the M points where they lie in the source (the fused parts' as fused)."""
 
-    points_cam: np.ndarray
-    rgb: np.ndarray
+    points_cam: F64Array
+    rgb: FloatArray
     surfels: Surfels | None
-    rest: np.ndarray
-    source_xyz: np.ndarray
-    labels: np.ndarray
-    motion: np.ndarray
-    fused_base: np.ndarray
+    rest: F64Array
+    source_xyz: F64Array
+    labels: I8Array
+    motion: F64Array
+    fused_base: F64Array
 
-    def base(self, b: int, idx: np.ndarray) -> np.ndarray:
+    def base(self, b: int, idx: IntArray) -> F64Array:
         """(len(idx), 3) float64: points ``idx`` of variant ``b`` in the base frame."""
         K = len(self.source_xyz)
         own, fused = idx[idx < K], idx[idx >= K]
@@ -332,9 +331,9 @@ class FramePoints:
 def frame_points(
     view: View,
     src: SourceEpisode,
-    labels: np.ndarray,
-    segment_motion: np.ndarray,
-    T_cam_base: np.ndarray,
+    labels: I8Array,
+    segment_motion: F64Array,
+    T_cam_base: F64Array,
     fused: FusedScene | None,
     t: int,
 ) -> FramePoints:
@@ -343,11 +342,11 @@ def frame_points(
     (B, 4, 4) at ``t``. A source point is seen through its segment's motion and the camera at once,
     ``T_cam_base @ motion``: one pass over the points per segment."""
     ep, o = src.episode, view.options
-    keep = np.arange(int(ep.point_count[t]))
+    keep = np.arange(int(point_counts(ep)[t]))
     if o.sampler == "voxel":
         keep = voxel_downsample_indices(ep.point_cloud[t, keep, :3], o.voxel_m)
     xyz = ep.point_cloud[t, keep, :3].astype(np.float64)
-    label = labels[t, keep]
+    label: I8Array = labels[t, keep]
     motion = segment_motion[:, t]
     parts = fused.at(t, motion) if fused is not None else []
     rest = [xyz, *(p.points[:, :3] for p in fused.valid(t))] if fused is not None else [xyz]
@@ -373,9 +372,9 @@ def frame_points(
 def vao_clouds(
     view: View,
     src: SourceEpisode,
-    labels: np.ndarray,
-    segment_motion: np.ndarray,
-    T_base_cam: np.ndarray,
+    labels: I8Array,
+    segment_motion: F64Array,
+    T_base_cam: F64Array,
     fused: FusedScene | None,
     n: int,
 ) -> Clouds:
@@ -400,7 +399,7 @@ def vao_clouds(
     return clouds
 
 
-def first_in_order(candidates: np.ndarray, rank: np.ndarray, n: int) -> np.ndarray:
+def first_in_order(candidates: IntArray, rank: IntArray, n: int) -> IntArray:
     """The ``n`` of ``candidates`` (K,) lowest in ``rank`` (each point's place in an ordering), in that
     order (all of them when K <= n)."""
     r = rank[candidates]
