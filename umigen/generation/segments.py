@@ -28,7 +28,7 @@ import dataclasses
 import numpy as np
 
 from schemas.annotation import Annotation, Box
-from schemas.arrays import BoolArray, F64Array, FloatArray, I8Array, I32Array, IntArray
+from schemas.arrays import BoolArray, F64Array, FloatArray, I8Array, IntArray
 from schemas.episode import Episode
 from schemas.generation import Rest
 from umigen.generation.sources import SourceEpisode
@@ -130,17 +130,9 @@ def segment_labels(ann: Annotation, src: SourceEpisode, rest: Rest) -> I8Array:
     return labels
 
 
-def point_counts(ep: Episode) -> I32Array:
-    """(T,) int32 ``ep.point_count``: how many leading points of each frame are real (the rest is
-    padding)."""
-    counts = ep.point_count
-    assert counts is not None  # Episode's construction fills it in when not given
-    return counts
-
-
 def real_points(ep: Episode) -> BoolArray:
-    """(T, N) bool: which of ``ep``'s points are real, each frame's first ``point_counts``."""
-    return np.arange(ep.num_points)[None, :] < point_counts(ep)[:, None]
+    """(T, N) bool: which of ``ep``'s points are real, each frame's first ``point_count``."""
+    return np.arange(ep.num_points)[None, :] < ep.point_count[:, None]
 
 
 def release_frames(ann: Annotation, rest: Rest) -> list[int | None]:

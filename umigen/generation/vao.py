@@ -55,7 +55,7 @@ from schemas.camera import Intrinsics
 from schemas.episode import Episode
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec, Occlusion, VaoSpec
-from umigen.generation.segments import move_points, point_counts
+from umigen.generation.segments import move_points
 from umigen.generation.sources import SourceEpisode
 from umigen.geometry import (
     apply,
@@ -342,7 +342,7 @@ def frame_points(
     (B, 4, 4) at ``t``. A source point is seen through its segment's motion and the camera at once,
     ``T_cam_base @ motion``: one pass over the points per segment."""
     ep, o = src.episode, view.options
-    keep = np.arange(int(point_counts(ep)[t]))
+    keep = np.arange(int(ep.point_count[t]))
     if o.sampler == "voxel":
         keep = voxel_downsample_indices(ep.point_cloud[t, keep, :3], o.voxel_m)
     xyz = ep.point_cloud[t, keep, :3].astype(np.float64)
