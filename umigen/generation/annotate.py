@@ -13,7 +13,7 @@ from schemas.arrays import F32Array
 from schemas.episode import Episode
 from schemas.errors import InputError
 from schemas.generation import GenerationSpec, Rest, StageSpec
-from umigen.generation.segments import carries
+from umigen.generation.segments import carries, real_points
 from umigen.generation.sources import SourceEpisode
 from umigen.segmentation.auto import closed_frames, closing_events
 from umigen.segmentation.boxes import in_box
@@ -97,7 +97,7 @@ def _check_boxes_hold_points(ann: Annotation, ep: Episode, rest: Rest, spec_path
     (``rest: robot``, a fixed camera segments it there), or every frame before it moves with the
     end-effector (``rest: static``: a wrist camera may come upon the object only during the approach)."""
     held = carries(ann, rest)
-    valid = np.arange(ep.num_points)[None, :] < ep.point_count[:, None]
+    valid = real_points(ep)
     for i, obj in enumerate(ann.objects):
         frames = max(1, held[obj.name].start if obj.name in held else ann.length) if rest == "static" else 1
         if not (in_box(ep.point_cloud[:frames, :, :3], obj.box) & valid[:frames]).any():
