@@ -48,6 +48,7 @@ from schemas.episode import Episode
 from storage.write import content_hash
 from tasks import result_format
 from tasks.imports import ROOT, closure, module_file
+from umigen.io.atomic import write_atomic
 
 RESULTS_ENV = "UMIGEN_RESULTS_DIR"
 KEY_FORMAT = b"umigen-cache-key/1"
@@ -298,12 +299,7 @@ class CacheKeys(LocalFileSystem):
         return self.read_path(path)
 
     def write_path(self, path: str, content: bytes, _sync: bool = True) -> str:
-        target = self._resolve_path(path)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = target.with_name(f".{target.name}.{uuid.uuid4().hex}.tmp")
-        tmp.write_bytes(content)
-        os.replace(tmp, target)
-        return str(target)
+        return str(write_atomic(self._resolve_path(path), content))
 
     async def awrite_path(self, path: str, content: bytes) -> str:
         return self.write_path(path, content)

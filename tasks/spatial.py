@@ -5,7 +5,6 @@ fidelity (a cached task), and the report (JSON, markdown, heatmap PNG) written w
 
 from __future__ import annotations
 
-import os
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ from schemas.spatial import POLICIES, Counts, Fidelity, SpatialConfig, SpatialRe
 from storage.read import read_episodes
 from tasks.caching import cached
 from tasks.optional import require
+from umigen.io.atomic import write_atomic
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments" / "spatial"
 """The committed configs, ``<task>.yaml`` each."""
@@ -101,7 +101,7 @@ def write_specs(
         path = folder / f"{src.meta.episode_id}.yaml"
         text = yaml.safe_dump(spec, sort_keys=False)
         if not path.is_file() or path.read_text() != text:
-            write_whole(path, text)
+            write_atomic(path, text)
         paths.append(path)
     return paths
 
@@ -135,14 +135,6 @@ def counts(cell: Any) -> Counts:
 def commit() -> str:
     out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False)
     return out.stdout.strip() or "unknown"
-
-
-def write_whole(path: Path, data: str | bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary sibling renamed over it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data.encode() if isinstance(data, str) else data)
-    os.replace(tmp, path)
 
 
 def _rate(c: Counts | None) -> str:
@@ -271,7 +263,7 @@ def write_report(report: SpatialReport, out_dir: Path) -> list[Path]:
 
     buffer = io.BytesIO()
     image.save(buffer, format="PNG")
-    write_whole(png, buffer.getvalue())
-    write_whole(js, report.model_dump_json(indent=2) + "\n")
-    write_whole(md, to_markdown(report, png.name))
+    write_atomic(png, buffer.getvalue())
+    write_atomic(js, report.model_dump_json(indent=2) + "\n")
+    write_atomic(md, to_markdown(report, png.name))
     return [js, md, png]

@@ -19,6 +19,7 @@ from pathlib import Path
 from prefect import task
 
 from schemas.experiment import Cell, Table, TablesFile
+from umigen.io.atomic import write_atomic
 
 TASKS = ("Lift", "CloseDrawer", "PickPlaceCan", "Stack", "NutAssemblySquare")
 """The paper's tasks, in the order a run takes them (cheapest and most telling first)."""
@@ -93,19 +94,13 @@ def read_tables(out_dir: Path) -> TablesFile:
     return TablesFile.model_validate_json(path.read_text()) if path.is_file() else TablesFile()
 
 
-def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def _update(out_dir: Path, change: Callable[[TablesFile], None]) -> TablesFile:
     """Apply ``change(TablesFile)`` to the recorded results and rewrite both files, under the lock."""
     with locked(out_dir / LOCK_FILE):
         tables = read_tables(out_dir)
         change(tables)
-        _write(out_dir / JSON_FILE, tables.model_dump_json(indent=2) + "\n")
-        _write(out_dir / MD_FILE, to_markdown(tables))
+        write_atomic(out_dir / JSON_FILE, tables.model_dump_json(indent=2) + "\n")
+        write_atomic(out_dir / MD_FILE, to_markdown(tables))
     return tables
 
 

@@ -36,6 +36,7 @@ from schemas.bounds import MAX_GRIPPER_WIDTH_M
 from schemas.calibration import Calibration
 from schemas.errors import InputError
 from schemas.session import SessionManifest
+from umigen.io.atomic import write_atomic
 from umigen.io.csv_tables import read_numeric_csv, read_pose_csv
 from umigen.io.yaml_model import read_yaml_model
 
@@ -180,10 +181,7 @@ def write_calibration(path: Path, calibration: Calibration) -> Path:
     renamed over it); returns ``path``."""
     path = Path(path)
     text = yaml.safe_dump(calibration.to_yaml_dict(), sort_keys=False, default_flow_style=None)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-    return path
+    return write_atomic(path, text)
 
 
 def read_poses(path: Path, cut_short: bool = False) -> tuple[np.ndarray, np.ndarray]:

@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from schemas.policy import EvalReport
+from umigen.io.atomic import write_atomic
 
 REPORT_JSON = "eval_report.json"
 REPORT_MD = "eval_report.md"
@@ -19,15 +20,8 @@ REPORT_MD = "eval_report.md"
 def write_report(report: EvalReport, out_dir: Path) -> Path:
     """Write ``eval_report.json`` and ``eval_report.md`` into ``out_dir`` (each whole: a temporary
     sibling renamed over the old); returns the JSON path."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for name, text in (
-        (REPORT_MD, report.to_markdown() + "\n"),
-        (REPORT_JSON, report.model_dump_json(indent=2)),
-    ):
-        tmp = out_dir / f".{name}.tmp"
-        tmp.write_text(text)
-        tmp.replace(out_dir / name)
-    return out_dir / REPORT_JSON
+    write_atomic(out_dir / REPORT_MD, report.to_markdown() + "\n")
+    return write_atomic(out_dir / REPORT_JSON, report.model_dump_json(indent=2))
 
 
 def read_report(path: Path) -> EvalReport:
