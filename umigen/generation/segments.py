@@ -70,8 +70,10 @@ def carries(ann: Annotation, rest: Rest) -> dict[str, Carry]:
     the grasp frame (else the skill's start) to the release frame (else the end)."""
     out: dict[str, Carry] = {}
     for stage in ann.stages:
-        name = stage.object  # a skill's (the annotation checks it names one)
-        if stage.kind != "skill" or name is None or ann.object(name).role != "manipulated" or name in out:
+        if stage.kind != "skill":
+            continue
+        name = stage.skill_object()
+        if ann.object(name).role != "manipulated" or name in out:
             continue
         if rest == "robot":
             out[name] = Carry(stage.start, ann.length)
