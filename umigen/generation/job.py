@@ -8,8 +8,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +23,7 @@ from umigen.generation.sources import ReadEpisodes, SourceEpisode, load_sources
 from umigen.generation.synthesize import generate_variants
 from umigen.generation.vao import View
 from umigen.generation.variants import Variant, expand_variants, object_motions, object_offsets
+from umigen.io.atomic import write_atomic
 from umigen.io.yaml_model import read_yaml_model
 from umigen.segmentation.auto import auto_annotation
 from umigen.segmentation.gripper import gripper_box_from_views
@@ -198,19 +197,8 @@ def read_annotations(path: Path) -> AnnotationSet:
 
 
 def write_annotations(path: Path, annotations: list[Annotation]) -> Path:
-    """Save annotations as the editable JSON artefact, atomically: a temporary file beside ``path``
-    replaces it once complete (removed if the write fails)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o644)
-        with os.fdopen(fd, "w") as f:
-            f.write(AnnotationSet(annotations=annotations).model_dump_json(indent=2))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Save annotations as the editable JSON artefact, whole (``write_atomic``)."""
+    return write_atomic(Path(path), AnnotationSet(annotations=annotations).model_dump_json(indent=2))
 
 
 def _check_generable(job: GenerationJob) -> None:

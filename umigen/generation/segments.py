@@ -72,7 +72,7 @@ def carries(ann: Annotation, rest: Rest) -> dict[str, Carry]:
     for stage in ann.stages:
         if stage.kind != "skill":
             continue
-        name = stage.skill_object()
+        name = stage.skill_object
         if ann.object(name).role != "manipulated" or name in out:
             continue
         if rest == "robot":
