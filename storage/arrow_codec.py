@@ -20,6 +20,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from schemas import cloud_column
+from schemas.arrow import Field
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
 
@@ -127,7 +128,7 @@ def frames_table(episode: Episode, compact: bool = True) -> pa.Table:
     return pa.table(cols, schema=schema)
 
 
-def points_per_frame(field: pa.Field) -> int | None:
+def points_per_frame(field: Field) -> int | None:
     """Points per frame of a cloud column of ``frames.lance`` (xyz + rgb per point: ``point_cloud``,
     ``point_cloud_cam``, an extra of shape (N, 6)); None for another column."""
     shape = (field.metadata or {}).get(EXTRA_SHAPE)

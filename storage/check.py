@@ -34,10 +34,10 @@ from storage.write import (
     FRAME_KEYS,
     LINEAGE_PREFIX,
     UNPAIRED_PROP,
-    _merge,
-    _open,
-    _untrusted,
     content_hash,
+    merge_commit,
+    open_stored,
+    untrusted_episodes,
 )
 
 ROW_ADDRESS = "_rowaddr"
@@ -185,7 +185,7 @@ def _rewrite(uri: str, frames: pa.Table, episodes: pa.Table, untrusted: set[str]
     lease.check()
     _commit_merge(frames_uri, frames.slice(0, 0), FRAME_KEYS, ids, props)  # delete every copy
     lease.check()
-    fds = _merge(frames_uri, frames, FRAME_KEYS, props)
+    fds = merge_commit(frames_uri, frames, FRAME_KEYS, props)
     column = episodes.schema.get_field_index("frames_version")
     episodes = episodes.set_column(column, "frames_version", pa.array([fds.version] * len(ids), pa.int64()))
     eds_props = props | {FRAMES_VERSION_KEY: str(fds.version)}
@@ -199,7 +199,7 @@ def _rewrite(uri: str, frames: pa.Table, episodes: pa.Table, untrusted: set[str]
 def _commit_merge(uri: str, rows: pa.Table, keys: list[str], ids: list[str], props: dict[str, str]) -> None:
     """One commit inserting ``rows`` (matched on ``keys``) and deleting every row of episodes ``ids``
     they do not match, with ``props``."""
-    latest = _open(uri)
+    latest = open_stored(uri)
     assert latest is not None
     builder = (
         latest.merge_insert(keys)
@@ -226,6 +226,8 @@ def repair_dataset(uri: str) -> RepairReport:
         frames = _last_copies(version.frames, ids, FRAME_KEYS)
         episodes = _last_copies(version.episodes, ids, [EPISODE_KEY]).cast(EPISODES_SCHEMA)
         left = _rebuilt_differs(episodes, frames)
-        suspects = _untrusted(_open(table_uri(uri, FRAMES)), _open(table_uri(uri, EPISODES)))
+        suspects = untrusted_episodes(
+            open_stored(table_uri(uri, FRAMES)), open_stored(table_uri(uri, EPISODES))
+        )
         number = _rewrite(uri, frames, episodes, suspects | left.keys(), lease)
     return RepairReport(number, sorted(set(ids) - left.keys()), rolled_back, left)

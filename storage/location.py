@@ -32,10 +32,10 @@ def check_reachable(uri: str, field: str = "--out") -> None:
     when it commits."""
     if not is_remote(uri):
         return
-    import lance
+    from storage.lance_api import open_table  # imports Lance: only when an object store is named
 
     try:
-        lance.dataset(table_uri(uri, FRAMES), storage_options=storage_options(uri))
+        open_table(table_uri(uri, FRAMES))
     except (ValueError, OSError) as err:
         text = str(err)
         if "was not found" in text:

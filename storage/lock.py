@@ -29,9 +29,9 @@ from pathlib import Path
 import lance
 import pyarrow as pa
 from lance.commit import CommitConflictError
-from lance.fragment import write_fragments
 
 from schemas.errors import ConflictError
+from storage.lance_api import create_transaction, open_table
 from storage.location import storage_options, table_uri
 
 WRITER = "_writer.lance"
@@ -99,15 +99,13 @@ def _holder(ds: lance.LanceDataset) -> Holder | None:
 def _open_or_create(uri: str) -> lance.LanceDataset:
     """The lease table at ``uri``, created (one row, no lease) if absent; a lost creation race opens
     the winner's."""
-    opts = storage_options(uri)
     with contextlib.suppress(FileNotFoundError, ValueError, OSError):
-        return lance.dataset(uri, storage_options=opts)
-    table = pa.table({"lease": [0]})
-    txn = write_fragments(table, uri, mode="create", return_transaction=True, storage_options=opts)
+        return open_table(uri)
+    txn = create_transaction(uri, pa.Table.from_pylist([{"lease": 0}]))
     try:
-        return lance.LanceDataset.commit(uri, txn, max_retries=0, storage_options=opts)
+        return lance.LanceDataset.commit(uri, txn, max_retries=0, storage_options=storage_options(uri))
     except OSError:
-        return lance.dataset(uri, storage_options=opts)
+        return open_table(uri)
 
 
 class WriterLease:
@@ -186,7 +184,6 @@ class WriterLease:
             try:
                 self._set(Holder.me(self.token))
             except CommitConflictError:
-                ds = lance.dataset(self.uri, storage_options=storage_options(self.uri))
-                self._lost = str(_holder(ds) or "another writer")
+                self._lost = str(_holder(open_table(self.uri)) or "another writer")
                 return False
         return True

@@ -17,10 +17,12 @@ from pathlib import Path
 import lance
 import numpy as np
 
+from schemas.arrow import column_list, field, sort_by, to_numpy
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
 from storage.arrow_codec import episode_from_tables, points_per_frame
-from storage.location import EPISODES, FRAMES, is_remote, storage_options, table_uri
+from storage.lance_api import open_table
+from storage.location import EPISODES, FRAMES, is_remote, table_uri
 
 FRAMES_VERSION_KEY = "umigen.frames_version"
 LATEST = "latest"
@@ -56,14 +58,18 @@ class DatasetRef:
         return self.uri if self.version is None else f"{self.uri}@{self.version}"
 
 
-@dataclasses.dataclass(frozen=True)
 class Version:
     """The two tables of one complete version; ``newer``: a newer frames version that has no
-    episodes commit (None if the latest frames version is complete), when the latest was asked for."""
+    episodes commit (None if the latest frames version is complete), when the latest was asked for.
+    (Not a dataclass: a field declared as a Lance table is unknown to a type checker: ``storage.lance_api``.)
+    """
 
-    frames: lance.LanceDataset
-    episodes: lance.LanceDataset
-    newer: int | None = None
+    def __init__(
+        self, frames: lance.LanceDataset, episodes: lance.LanceDataset, newer: int | None = None
+    ) -> None:
+        self.frames = frames
+        self.episodes = episodes
+        self.newer = newer
 
     @property
     def number(self) -> int:
@@ -75,11 +81,11 @@ def sql_strings(values: Iterable[str]) -> str:
     return ", ".join("'" + v.replace("'", "''") + "'" for v in values)
 
 
-def _dataset(uri: str, version: int | str | None) -> lance.LanceDataset:
+def open_at(uri: str, version: int | str | None) -> lance.LanceDataset:
     """The table at ``uri`` (a dataset's ``frames.lance`` or ``episodes.lance``) at ``version``; what
     is missing said in the user's words (``missing``)."""
     try:
-        return lance.dataset(uri, version=version, storage_options=storage_options(uri))
+        return open_table(uri, version)
     except (FileNotFoundError, OSError, ValueError):
         raise missing(uri, version) from None
 
@@ -101,7 +107,7 @@ def missing(table: str, version: int | str | None) -> InputError | FileNotFoundE
     no dataset at all (FileNotFoundError, saying when the folder is a session folder)."""
     uri = table.rstrip("/").rpartition("/")[0]
     try:
-        latest = lance.dataset(table, storage_options=storage_options(table))
+        latest = open_table(table)
     except (FileNotFoundError, OSError, ValueError):
         return FileNotFoundError(2, _no_dataset(uri), uri)
     kind = "tag" if isinstance(version, str) else "version"
@@ -134,7 +140,7 @@ def _episodes_of(uri: str, episodes: lance.LanceDataset, frames_version: int) ->
     for info in sorted(episodes.versions(), key=lambda i: i["version"], reverse=True):
         paired = paired_frames_version(episodes, info["version"])
         if paired == frames_version:
-            return _dataset(table_uri(uri, EPISODES), info["version"])
+            return open_at(table_uri(uri, EPISODES), info["version"])
         if paired is not None and paired < frames_version:
             break
     raise InputError(
@@ -150,13 +156,13 @@ def open_version(ref: DatasetRef | str) -> Version:
     ref = DatasetRef.parse(ref) if isinstance(ref, str) else ref
     frames_uri, episodes_uri = table_uri(ref.uri, FRAMES), table_uri(ref.uri, EPISODES)
     if isinstance(ref.version, str):  # a tag names both tables' versions, set once both were committed
-        return Version(_dataset(frames_uri, ref.version), _dataset(episodes_uri, ref.version))
-    episodes = _dataset(episodes_uri, None)
+        return Version(open_at(frames_uri, ref.version), open_at(episodes_uri, ref.version))
+    episodes = open_at(episodes_uri, None)
     if ref.version is not None:
-        frames = _dataset(frames_uri, ref.version)
+        frames = open_at(frames_uri, ref.version)
         return Version(frames, _episodes_of(ref.uri, episodes, ref.version))
     paired = paired_frames_version(episodes)
-    frames = _dataset(frames_uri, paired)
+    frames = open_at(frames_uri, paired)
     latest = frames.latest_version
     return Version(frames, episodes, latest if paired is not None and latest > paired else None)
 
@@ -172,22 +178,22 @@ def open_episodes(ref: DatasetRef | str) -> lance.LanceDataset:
 
 
 def list_episode_ids(ref: DatasetRef | str) -> list[str]:
-    return sorted(open_episodes(ref).to_table(columns=["episode_id"])["episode_id"].to_pylist())
+    return sorted(column_list(open_episodes(ref).to_table(columns=["episode_id"]), "episode_id", str))
 
 
 def dataset_points(uri: str) -> int | None:
     """Points per frame of the dataset at ``uri`` (None: no dataset there yet)."""
     try:
-        frames = lance.dataset(table_uri(uri, FRAMES), storage_options=storage_options(uri))
+        frames = open_table(table_uri(uri, FRAMES))
     except (FileNotFoundError, OSError, ValueError):
         return None
-    return points_per_frame(frames.schema.field("point_cloud"))
+    return points_per_frame(field(frames.schema, "point_cloud"))
 
 
 def spec_counts(ref: DatasetRef | str) -> dict[str | None, int]:
     """Episodes of the referenced version by the name of the spec that generated them (None: recorded
     ones, and generated ones written before episodes named their spec)."""
-    names = open_episodes(ref).to_table(columns=["meta_json"])["meta_json"].to_pylist()
+    names = column_list(open_episodes(ref).to_table(columns=["meta_json"]), "meta_json", str)
     counts = Counter(EpisodeMeta.model_validate_json(m).spec_name for m in names)
     return dict(sorted(counts.items(), key=lambda kv: (kv[0] is None, kv[0] or "")))
 
@@ -197,19 +203,19 @@ def read_episodes(ref: DatasetRef | str, episode_ids: Sequence[str] | None = Non
     ref = DatasetRef.parse(ref) if isinstance(ref, str) else ref
     version = open_version(ref)
     eps = version.episodes.to_table(columns=["episode_id", "meta_json"])
-    meta = dict(zip(eps["episode_id"].to_pylist(), eps["meta_json"].to_pylist(), strict=True))
+    meta = dict(zip(column_list(eps, "episode_id", str), column_list(eps, "meta_json", str), strict=True))
     wanted = sorted(meta) if episode_ids is None else list(episode_ids)
     missing = [i for i in wanted if i not in meta]
     if missing:
         raise KeyError(f"{ref}: episode_id: no episode {missing[0]!r}")
     if not wanted:
         return []
-    table = version.frames.to_table(filter=f"episode_id IN ({sql_strings(wanted)})").sort_by("episode_id")
-    ids = table["episode_id"].to_numpy(zero_copy_only=False)
+    table = sort_by(version.frames.to_table(filter=f"episode_id IN ({sql_strings(wanted)})"), "episode_id")
+    ids = to_numpy(table["episode_id"])
     bounds = np.flatnonzero(ids[1:] != ids[:-1]) + 1
     starts = np.concatenate([[0], bounds])
     ends = np.concatenate([bounds, [len(ids)]])
-    rows = {ids[s]: table.slice(s, e - s) for s, e in zip(starts, ends, strict=True)}
+    rows = {str(ids[s]): table.slice(s, e - s) for s, e in zip(starts, ends, strict=True)}
     return [episode_from_tables(meta[eid], rows[eid]) for eid in wanted]
 
 

@@ -5,21 +5,23 @@ from __future__ import annotations
 import dataclasses
 import json
 from datetime import datetime
+from typing import Any
 
 import lance
 
+from schemas.arrow import column_list
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
 from storage.lock import WriterLease
 from storage.read import (
     FRAMES_VERSION_KEY,
     DatasetRef,
     Version,
-    _dataset,
+    open_at,
     open_episodes,
     open_version,
     paired_frames_version,
 )
-from storage.write import EPISODES_PROP, LINEAGE_PREFIX, UNPAIRED_PROP, _properties
+from storage.write import EPISODES_PROP, LINEAGE_PREFIX, UNPAIRED_PROP, commit_properties
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,7 +41,7 @@ def complete_versions(uri: str) -> set[int] | None:
     """The frames versions that an episodes commit names (None: a dataset written before commits
     named them, whose every version counts as complete)."""
     try:
-        episodes = _dataset(table_uri(uri, EPISODES), None)
+        episodes = open_at(table_uri(uri, EPISODES), None)
     except FileNotFoundError:
         return set()
     paired = {paired_frames_version(episodes, info["version"]) for info in episodes.versions()}
@@ -47,12 +49,12 @@ def complete_versions(uri: str) -> set[int] | None:
 
 
 def list_versions(uri: str) -> list[VersionInfo]:
-    ds = _dataset(table_uri(uri, FRAMES), None)
+    ds = open_at(table_uri(uri, FRAMES), None)
     complete = complete_versions(uri)
     by_version: dict[int, list[str]] = {}
     for name, info in ds.tags.list().items():
         by_version.setdefault(info["version"], []).append(name)
-    out = []
+    out: list[VersionInfo] = []
     for info in ds.versions():
         v = info["version"]
         txn = ds.read_transaction(v)
@@ -63,7 +65,8 @@ def list_versions(uri: str) -> list[VersionInfo]:
         out.append(
             VersionInfo(
                 version=v,
-                timestamp=info["timestamp"],
+                # versions() gives datetimes; its TypedDict also allows the nanoseconds it converts
+                timestamp=info["timestamp"],  # pyright: ignore[reportArgumentType]
                 frame_rows=int(info["metadata"].get("total_rows", 0)),
                 tags=tuple(sorted(by_version.get(v, []))),
                 lineage=lineage,
@@ -75,7 +78,7 @@ def list_versions(uri: str) -> list[VersionInfo]:
 
 def list_tags(uri: str) -> dict[str, int]:
     """tag → frames version."""
-    ds = _dataset(table_uri(uri, FRAMES), None)
+    ds = open_at(table_uri(uri, FRAMES), None)
     return {name: info["version"] for name, info in sorted(ds.tags.list().items())}
 
 
@@ -91,15 +94,17 @@ class VersionDiff:
 DIFF_FIELDS = ("content_hash", "placement_id", "perturbation_id", "success", "length")
 
 
-def diff_versions(uri: str, a: int | str, b: int | str) -> VersionDiff:
-    def rows(version: int | str) -> dict[str, dict]:
+def diff_versions(uri: str, a: int | str | None, b: int | str | None) -> VersionDiff:
+    """What changed from version ``a`` to version ``b`` (a number, a tag, None: the latest)."""
+
+    def rows(version: int | str | None) -> dict[str, dict[str, Any]]:
         t = open_episodes(DatasetRef(uri, version)).to_table(
             columns=["episode_id", *DIFF_FIELDS, "meta_json"]
         )
         return {r["episode_id"]: r for r in t.to_pylist()}
 
     ra, rb = rows(a), rows(b)
-    changed = {}
+    changed: dict[str, list[str]] = {}
     for eid in sorted(ra.keys() & rb.keys()):
         fields = [f for f in (*DIFF_FIELDS, "meta_json") if ra[eid][f] != rb[eid][f]]
         if fields:
@@ -110,12 +115,12 @@ def diff_versions(uri: str, a: int | str, b: int | str) -> VersionDiff:
 
 
 def _episode_ids(episodes: lance.LanceDataset) -> set[str]:
-    return set(episodes.to_table(columns=["episode_id"])["episode_id"].to_pylist())
+    return set(column_list(episodes.to_table(columns=["episode_id"]), "episode_id", str))
 
 
 def _restore(uri: str, version: int, props: dict[str, str]) -> lance.LanceDataset:
     """Commit a Restore of ``version`` on the table at ``uri``, with transaction properties."""
-    latest = _dataset(uri, None)
+    latest = open_at(uri, None)
     txn = lance.Transaction(
         read_version=latest.version,
         operation=lance.LanceOperation.Restore(version),
@@ -126,9 +131,9 @@ def _restore(uri: str, version: int, props: dict[str, str]) -> lance.LanceDatase
     )
 
 
-def restore_version(uri: str, version: int | str) -> int:
-    """Make ``version`` the latest again (a new commit on both tables, its lineage naming the restored
-    version); returns the new frames version."""
+def restore_version(uri: str, version: int | str | None) -> int:
+    """Make ``version`` (a number, a tag, None: the latest complete one) the latest again (a new
+    commit on both tables, its lineage naming the restored version); returns the new frames version."""
     with WriterLease(uri) as lease:
         return restore_pair(
             uri, open_version(DatasetRef(uri, version)), {LINEAGE_PREFIX + "flow": "restore"}, lease
@@ -145,7 +150,7 @@ def restore_pair(uri: str, old: Version, lineage: dict[str, str], lease: WriterL
     lease.check()
     restored = _restore(table_uri(uri, FRAMES), number, props | {EPISODES_PROP: json.dumps(sorted(touched))})
     episodes_props = props | {FRAMES_VERSION_KEY: str(restored.version)}
-    if suspects := _properties(old.episodes, old.episodes.version).get(UNPAIRED_PROP):
+    if suspects := commit_properties(old.episodes, old.episodes.version).get(UNPAIRED_PROP):
         episodes_props[UNPAIRED_PROP] = suspects
     lease.check()
     _restore(table_uri(uri, EPISODES), old.episodes.version, episodes_props)

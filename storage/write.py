@@ -22,8 +22,8 @@ from collections.abc import Callable, Mapping, Sequence
 import lance
 import numpy as np
 import pyarrow as pa
-from lance.fragment import write_fragments
 
+from schemas import arrow
 from schemas.cloud_column import is_encoded
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
@@ -34,6 +34,7 @@ from storage.arrow_codec import (
     frames_table,
     points_per_frame,
 )
+from storage.lance_api import create_transaction, merge_transaction, open_table, with_properties
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
 from storage.lock import WriterLease
 from storage.read import FRAMES_VERSION_KEY, LATEST, sql_strings
@@ -70,13 +71,14 @@ def content_hash(episode: Episode) -> str:
         h.update(name.encode())
         if value is not None:
             h.update(f"{value.dtype}{value.shape}".encode())
-            h.update(memoryview(np.ascontiguousarray(value)))  # the bytes, without copying them
+            h.update(np.ascontiguousarray(value).data)  # the bytes, without copying them
     return h.hexdigest()
 
 
-def _open(uri: str) -> lance.LanceDataset | None:
+def open_stored(uri: str) -> lance.LanceDataset | None:
+    """The table at ``uri``, None when there is none yet."""
     try:
-        return lance.dataset(uri, storage_options=storage_options(uri))
+        return open_table(uri)
     except (FileNotFoundError, ValueError, OSError):
         return None
 
@@ -87,15 +89,13 @@ def _create(uri: str, table: pa.Table, props: dict[str, str]) -> lance.LanceData
     The commit is not retried: ``write_dataset(mode="create")`` would retry a lost race as an Overwrite
     on top of the other writer's version, silently replacing its rows.
     """
-    opts = storage_options(uri)
-    txn = write_fragments(table, uri, mode="create", return_transaction=True, storage_options=opts)
-    txn = dataclasses.replace(txn, transaction_properties={**(txn.transaction_properties or {}), **props})
+    txn = with_properties(create_transaction(uri, table), props)
     try:
         return lance.LanceDataset.commit(
-            uri, txn, max_retries=0, storage_options=opts, enable_v2_manifest_paths=True
+            uri, txn, max_retries=0, storage_options=storage_options(uri), enable_v2_manifest_paths=True
         )
     except OSError:
-        if _open(uri) is None:
+        if open_stored(uri) is None:
             raise
         return None
 
@@ -103,20 +103,16 @@ def _create(uri: str, table: pa.Table, props: dict[str, str]) -> lance.LanceData
 def _rewritten_shorter(ds: lance.LanceDataset, frames: pa.Table) -> list[str]:
     """Episodes of ``frames`` of which ``ds`` holds frames past the new last one."""
     new_ends = frames.group_by(EPISODE_KEY).aggregate([("frame", "max")])
-    ids = new_ends[EPISODE_KEY].to_pylist()
+    ids = arrow.column_list(new_ends, EPISODE_KEY, str)
     stored = ds.to_table(columns=FRAME_KEYS, filter=f"{EPISODE_KEY} IN ({sql_strings(ids)})")
     stored_ends = stored.group_by(EPISODE_KEY).aggregate([("frame", "max")])
-    new_end = dict(zip(ids, new_ends["frame_max"].to_pylist(), strict=True))
-    return [
-        eid
-        for eid, end in zip(
-            stored_ends[EPISODE_KEY].to_pylist(), stored_ends["frame_max"].to_pylist(), strict=True
-        )
-        if end > new_end[eid]
-    ]
+    new_end = dict(zip(ids, arrow.column_list(new_ends, "frame_max", int), strict=True))
+    stored_ids = arrow.column_list(stored_ends, EPISODE_KEY, str)
+    ends = arrow.column_list(stored_ends, "frame_max", int)
+    return [eid for eid, end in zip(stored_ids, ends, strict=True) if end > new_end[eid]]
 
 
-def _merge(
+def merge_commit(
     uri: str, table: pa.Table, keys: list[str], props: dict[str, str], deleted: Sequence[str] = ()
 ) -> lance.LanceDataset:
     """Merge-insert ``table`` into the Lance dataset at ``uri`` (created if absent) as ONE commit.
@@ -124,49 +120,49 @@ def _merge(
     Frames of an episode rewritten shorter than it was are deleted in the same commit, so an
     episode's rows are always exactly its latest write; so are the rows of the ``deleted`` episodes."""
     opts = storage_options(uri)
-    ds = _open(uri)
+    ds = open_stored(uri)
     if ds is None:
         created = _create(uri, table, props)
         if created is not None:
             return created
-        ds = _open(uri)  # another writer created it first: merge into theirs
+        ds = open_stored(uri)  # another writer created it first: merge into theirs
         assert ds is not None
     builder = ds.merge_insert(keys).when_matched_update_all().when_not_matched_insert_all()
     gone = [*deleted, *(_rewritten_shorter(ds, table) if keys == FRAME_KEYS and table.num_rows else [])]
     if gone:
         builder = builder.when_not_matched_by_source_delete(f"{EPISODE_KEY} IN ({sql_strings(gone)})")
-    txn, _ = builder.execute_uncommitted(table)
-    txn = dataclasses.replace(txn, transaction_properties={**(txn.transaction_properties or {}), **props})
+    txn = merge_transaction(builder, table, props)
     return lance.LanceDataset.commit(uri, txn, read_version=txn.read_version, storage_options=opts)
 
 
 def stored_hashes(uri: str) -> dict[str, str]:
     """episode_id → content hash of what ``episodes.lance`` at ``uri`` holds now (empty if none)."""
-    return _hashes(_open(table_uri(uri, EPISODES)))
+    return _hashes(open_stored(table_uri(uri, EPISODES)))
 
 
 def _hashes(episodes: lance.LanceDataset | None) -> dict[str, str]:
     if episodes is None:
         return {}
     t = episodes.to_table(columns=["episode_id", "content_hash"])
-    return dict(zip(t["episode_id"].to_pylist(), t["content_hash"].to_pylist(), strict=True))
+    ids, hashes = arrow.column_list(t, "episode_id", str), arrow.column_list(t, "content_hash", str)
+    return dict(zip(ids, hashes, strict=True))
 
 
-def _properties(ds: lance.LanceDataset, version: int) -> dict[str, str]:
+def commit_properties(ds: lance.LanceDataset, version: int) -> dict[str, str]:
     txn = ds.read_transaction(version)
     return (txn.transaction_properties or {}) if txn else {}
 
 
-def _untrusted(frames: lance.LanceDataset | None, episodes: lance.LanceDataset | None) -> set[str]:
+def untrusted_episodes(frames: lance.LanceDataset | None, episodes: lance.LanceDataset | None) -> set[str]:
     """Episodes whose frames may hold other content than their stored hash says: those a frames commit
     made after the episodes table's last commit wrote (a writer killed between its two commits), and
     those the last episodes commit carried forward as such (``UNPAIRED_PROP``) until rewritten."""
     if frames is None or episodes is None:
         return set()
-    last = _properties(episodes, episodes.version)
+    last = commit_properties(episodes, episodes.version)
     out = set(json.loads(last.get(UNPAIRED_PROP, "[]")))
     for version in range(int(last.get(FRAMES_VERSION_KEY, 0)) + 1, frames.version + 1):
-        out |= set(json.loads(_properties(frames, version).get(EPISODES_PROP, "[]")))
+        out |= set(json.loads(commit_properties(frames, version).get(EPISODES_PROP, "[]")))
     return out
 
 
@@ -175,15 +171,21 @@ def tag_conflict(uri: str, tag: str, moves: bool = False) -> int | None:
     tag names one version): when that is not the latest version, or any version at all if the commit
     ``moves`` the dataset to a new version. None when the next commit may take it: the tag is free,
     or names the latest version and nothing new is written (a re-run), or there is no dataset yet."""
-    return _named(_open(table_uri(uri, FRAMES)), tag, moves)
+    return _named(open_stored(table_uri(uri, FRAMES)), tag, moves)
+
+
+def _tag_version(ds: lance.LanceDataset, tag: str) -> int | None:
+    """The version ``tag`` names in ``ds`` (None: no such tag)."""
+    existing = ds.tags.list().get(tag)
+    return existing["version"] if existing is not None else None
 
 
 def _named(frames: lance.LanceDataset | None, tag: str, moves: bool) -> int | None:
     """``tag_conflict`` on an opened frames table (None: no dataset yet)."""
-    existing = frames.tags.list().get(tag) if frames is not None else None
-    if existing is None or (existing["version"] == frames.latest_version and not moves):
+    existing = _tag_version(frames, tag) if frames is not None else None
+    if frames is None or existing is None or (existing == frames.latest_version and not moves):
         return None
-    return int(existing["version"])
+    return existing
 
 
 def refuse_reserved_tag(uri: str, tag: str | None, field: str = "tag") -> None:
@@ -217,20 +219,20 @@ def _check_columns(
 ) -> None:
     """Refuse, before anything is written, frame columns whose types differ between the episodes
     (e.g. clouds of different point counts) or from the dataset's, and columns the dataset lacks."""
-    seen: dict[str, tuple[pa.Field, str]] = {}
+    seen: dict[str, tuple[arrow.Field, str]] = {}
     schema = stored.schema if stored is not None else None
     for episode, table in zip(episodes, tables, strict=True):
         eid = episode.meta.episode_id
-        for field in table.schema:
+        for field in arrow.fields(table.schema):
             first, first_id = seen.setdefault(field.name, (field, eid))
-            if not field.equals(first, check_metadata=True):
+            if not arrow.same_field(field, first):
                 what = f"episode {eid!r} holds {_layout(field)}, episode {first_id!r} {_layout(first)}"
                 raise InputError(uri, field.name, _clash(field, what))
             if schema is None:
                 continue
             if field.name not in schema.names:
                 raise InputError(uri, field.name, f"episode {eid!r} holds a column the dataset lacks")
-            kept = schema.field(field.name)
+            kept = arrow.field(schema, field.name)
             if kept.type != field.type or (field.metadata and kept.metadata != field.metadata):
                 what = f"episode {eid!r} holds {_layout(field)}, the dataset {_layout(kept)}"
                 raise InputError(uri, field.name, _clash(field, what))
@@ -241,16 +243,16 @@ def _as_legacy_extras(table: pa.Table, stored: lance.LanceDataset | None) -> pa.
     as a plain float32 column (no ``umigen.shape``) cast to that column, when it is as wide."""
     if stored is None:
         return table
-    for i, field in enumerate(table.schema):
+    for i, field in enumerate(arrow.fields(table.schema)):
         if not field.metadata or EXTRA_SHAPE not in field.metadata or field.name not in stored.schema.names:
             continue
-        old = stored.schema.field(field.name)
-        if not old.metadata and old.type.list_size == field.type.list_size:
+        old = arrow.field(stored.schema, field.name)
+        if not old.metadata and arrow.list_size(old) == arrow.list_size(field):
             table = table.set_column(i, old, table.column(i).cast(old.type))
     return table
 
 
-def _layout(field: pa.Field) -> str:
+def _layout(field: arrow.Field) -> str:
     """A column's layout in the user's words: a cloud's points per frame, else its type and shape."""
     if (points := points_per_frame(field)) is not None:
         return f"{points} points per frame"
@@ -258,24 +260,33 @@ def _layout(field: pa.Field) -> str:
     return f"{field.type}" + (f" of shape {shape.decode()}" if shape else "")
 
 
-def _clash(field: pa.Field, what: str) -> str:
+def _clash(field: arrow.Field, what: str) -> str:
     """``what`` (two layouts of ``field``) and what to do about it."""
     if points_per_frame(field) is not None:
         return f"{what}: one dataset holds one point count (write to another dataset, or match it)"
     return f"{what}: one dataset holds one layout"
 
 
-@dataclasses.dataclass(frozen=True)
 class _Plan:
-    """What one materialisation writes, decided from the tables as they are now."""
+    """What one materialisation writes, decided from the tables as they are now; ``stale``: stored
+    episodes the write replaces and no longer brings, deleted in its commit. (Not a dataclass: a field
+    declared as a Lance table is unknown to a type checker: ``storage.lance_api``.)"""
 
-    frames: lance.LanceDataset | None
-    episodes: lance.LanceDataset | None
-    untrusted: set[str]
-    todo: list[Episode]
-    tag: str | None
-    stale: list[str] = dataclasses.field(default_factory=list)
-    """Stored episodes the write replaces and no longer brings: deleted in its commit."""
+    def __init__(
+        self,
+        frames: lance.LanceDataset | None,
+        episodes: lance.LanceDataset | None,
+        untrusted: set[str],
+        todo: list[Episode],
+        tag: str | None,
+        stale: list[str],
+    ) -> None:
+        self.frames = frames
+        self.episodes = episodes
+        self.untrusted = untrusted
+        self.todo = todo
+        self.tag = tag
+        self.stale = stale
 
     @property
     def changes(self) -> bool:
@@ -284,7 +295,7 @@ class _Plan:
     def tagged(self) -> bool:
         """Whether the tag (if any) already names both tables' latest versions."""
         return all(
-            ds is not None and ds.tags.list().get(self.tag, {}).get("version") == ds.latest_version
+            ds is not None and self.tag is not None and _tag_version(ds, self.tag) == ds.latest_version
             for ds in (self.frames, self.episodes)
         )
 
@@ -295,7 +306,7 @@ Replaces = Callable[[EpisodeMeta], bool]
 
 def stored_replaced(uri: str, replaces: Replaces | None, kept: set[str]) -> list[str]:
     """The ids of the episodes stored at ``uri`` that ``replaces`` names, less those ``kept``, sorted."""
-    return _replaced(_open(table_uri(uri, EPISODES)), replaces, kept)
+    return _replaced(open_stored(table_uri(uri, EPISODES)), replaces, kept)
 
 
 def _replaced(episodes: lance.LanceDataset | None, replaces: Replaces | None, kept: set[str]) -> list[str]:
@@ -303,9 +314,10 @@ def _replaced(episodes: lance.LanceDataset | None, replaces: Replaces | None, ke
     if episodes is None or replaces is None:
         return []
     t = episodes.to_table(columns=[EPISODE_KEY, "meta_json"])
+    ids, metas = arrow.column_list(t, EPISODE_KEY, str), arrow.column_list(t, "meta_json", str)
     return sorted(
         eid
-        for eid, meta in zip(t[EPISODE_KEY].to_pylist(), t["meta_json"].to_pylist(), strict=True)
+        for eid, meta in zip(ids, metas, strict=True)
         if eid not in kept and replaces(EpisodeMeta.model_validate_json(meta))
     )
 
@@ -320,8 +332,8 @@ def _plan(
 ) -> _Plan:
     """Which episodes to write (their hash is not stored, or not trusted), which to delete (replaced,
     not brought) and the tag to set."""
-    stored, stored_episodes = _open(table_uri(uri, FRAMES)), _open(table_uri(uri, EPISODES))
-    untrusted = _untrusted(stored, stored_episodes)
+    stored, stored_episodes = open_stored(table_uri(uri, FRAMES)), open_stored(table_uri(uri, EPISODES))
+    untrusted = untrusted_episodes(stored, stored_episodes)
     known = {eid: h for eid, h in _hashes(stored_episodes).items() if eid not in untrusted}
     todo = [e for e in episodes if known.get(e.meta.episode_id) != hashes[e.meta.episode_id]]
     stale = _replaced(stored_episodes, replaces, set(hashes))
@@ -373,7 +385,8 @@ def materialise(
     given = hashes or {}
     hashes = {e.meta.episode_id: given.get(e.meta.episode_id) or content_hash(e) for e in episodes}
     plan = _plan(uri, episodes, hashes, tag, default_tag, replaces)
-    if not plan.changes and plan.frames is not None and (plan.tag is None or plan.tagged()):
+    stored = plan.frames is not None and plan.episodes is not None
+    if not plan.changes and stored and (plan.tag is None or plan.tagged()):
         return _result(plan.frames, plan.episodes, 0, len(episodes), 0, plan.tag)  # a re-run
     props = {f"{LINEAGE_PREFIX}{k}": str(v) for k, v in (lineage or {}).items()}
     props[f"{LINEAGE_PREFIX}flow_run_id"] = flow_run_id or ""
@@ -398,7 +411,7 @@ def materialise(
 
 def _frame_tables(uri: str, plan: _Plan) -> list[pa.Table]:
     """The frames rows of ``plan.todo``, checked against each other and the stored table."""
-    compact = plan.frames is None or is_encoded(plan.frames.schema.field("point_cloud"))
+    compact = plan.frames is None or is_encoded(arrow.field(plan.frames.schema, "point_cloud"))
     tables = [_as_legacy_extras(frames_table(e, compact), plan.frames) for e in plan.todo]
     _check_columns(uri, plan.todo, tables, plan.frames)
     return tables
@@ -415,19 +428,20 @@ def _write(
 ) -> tuple[lance.LanceDataset, lance.LanceDataset, int]:
     """Commit ``plan.todo``'s frames (``tables``) and the deletion of ``plan.stale``'s, then their
     episodes rows naming that frames version; returns both tables and the frame rows written."""
-    assert tables or plan.frames is not None  # nothing to write: only deletions from a stored dataset
-    frames = (
-        pa.concat_tables(tables, promote_options="default") if tables else plan.frames.schema.empty_table()
-    )
+    if tables:
+        frames = pa.concat_tables(tables, promote_options="default")
+    else:
+        assert plan.frames is not None  # nothing to write: only deletions from a stored dataset
+        frames = plan.frames.schema.empty_table()
     props = props | {EPISODES_PROP: json.dumps(sorted(json.loads(props[EPISODES_PROP]) + plan.stale))}
     lease.check()
-    fds = _merge(table_uri(uri, FRAMES), frames, FRAME_KEYS, props, plan.stale)
+    fds = merge_commit(table_uri(uri, FRAMES), frames, FRAME_KEYS, props, plan.stale)
     rows = [episode_row(e, flow_run_id, fds.version, hashes[e.meta.episode_id]) for e in plan.todo]
     eds_props = props | {FRAMES_VERSION_KEY: str(fds.version)}
     if unpaired := plan.untrusted - {e.meta.episode_id for e in plan.todo} - set(plan.stale):
         eds_props[UNPAIRED_PROP] = json.dumps(sorted(unpaired))
     lease.check()
-    eds = _merge(
+    eds = merge_commit(
         table_uri(uri, EPISODES),
         pa.Table.from_pylist(rows, schema=EPISODES_SCHEMA),
         [EPISODE_KEY],

@@ -178,14 +178,14 @@ def test_a_cached_commit_is_not_trusted_once_the_dataset_lost_it(first_run, pref
 KILL_IN_COMMIT = """
 import os, sys, time
 import storage.write as w
-real, calls = w._merge, []
+real, calls = w.merge_commit, []
 def merge(uri, *args):
     calls.append(uri)
     if len(calls) == 2:  # frames committed, episodes not yet
         open(os.environ["UMIGEN_TEST_MARK"], "w").close()
         time.sleep(600)
     return real(uri, *args)
-w._merge = merge
+w.merge_commit = merge
 """
 
 

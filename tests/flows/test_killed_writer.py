@@ -25,7 +25,7 @@ import os, signal, sys
 import storage.write
 from flows.cli import main
 
-merge = storage.write._merge
+merge = storage.write.merge_commit
 
 
 def killed_before_the_episodes_commit(uri, *args, **kwargs):
@@ -34,7 +34,7 @@ def killed_before_the_episodes_commit(uri, *args, **kwargs):
     return merge(uri, *args, **kwargs)
 
 
-storage.write._merge = killed_before_the_episodes_commit
+storage.write.merge_commit = killed_before_the_episodes_commit
 sys.argv = ["umigen", *sys.argv[1:]]
 main()
 """

@@ -19,7 +19,7 @@ from tests.storage.test_materialise import make_episode
 
 def _racing_merges(uri: str, tables: list[pa.Table], keys: list[str], props: list[dict[str, str]]) -> None:
     """Merge-inserts of ``tables`` all planned on the same version, then committed in order: what
-    concurrent writers of the protocol before the writer lease did (``storage.write._merge`` as it
+    concurrent writers of the protocol before the writer lease did (``storage.write.merge_commit`` as it
     was), which Lance accepts as compatible when they insert the same new keys (lance#8949)."""
     ds = lance.dataset(uri)
     txns = []

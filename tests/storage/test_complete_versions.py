@@ -13,7 +13,7 @@ from schemas import InputError
 from storage import DatasetRef, list_versions, materialise, read_episode
 from storage.arrow_codec import frames_table
 from storage.read import open_version
-from storage.write import EPISODES_PROP, FRAME_KEYS, _merge
+from storage.write import EPISODES_PROP, FRAME_KEYS, merge_commit
 from tests.storage.test_materialise import make_episode
 
 
@@ -24,7 +24,7 @@ def half_written(tmp_path):
     uri = str(tmp_path / "ds")
     materialise(uri, [make_episode("a")], tag="one")
     frames = [frames_table(make_episode("a", seed=9)), frames_table(make_episode("b", seed=1))]
-    _merge(f"{uri}/frames.lance", pa.concat_tables(frames), FRAME_KEYS, {EPISODES_PROP: '["a", "b"]'})
+    merge_commit(f"{uri}/frames.lance", pa.concat_tables(frames), FRAME_KEYS, {EPISODES_PROP: '["a", "b"]'})
     return uri
 
 

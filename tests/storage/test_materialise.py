@@ -21,7 +21,7 @@ from storage import (
     restore_version,
 )
 from storage.arrow_codec import frames_table
-from storage.write import EPISODES_PROP, FRAME_KEYS, _as_legacy_extras, _merge, tag_conflict
+from storage.write import EPISODES_PROP, FRAME_KEYS, _as_legacy_extras, merge_commit, tag_conflict
 
 
 def make_episode(eid: str, T: int = 5, N: int = 16, seed: int = 0, **lineage) -> Episode:
@@ -218,7 +218,7 @@ def test_a_writer_killed_between_its_two_commits_is_repaired_by_the_next_write(t
     before = make_episode("a")
     materialise(uri, [before])
     killed = make_episode("a", seed=9)  # its frames committed, its episodes commit never happened
-    _merge(f"{uri}/frames.lance", frames_table(killed), FRAME_KEYS, {EPISODES_PROP: '["a"]'})
+    merge_commit(f"{uri}/frames.lance", frames_table(killed), FRAME_KEYS, {EPISODES_PROP: '["a"]'})
     materialise(uri, [make_episode("z", seed=3)])  # an unrelated write first: "a" stays suspect
     r = materialise(uri, [before])  # the re-run of the previous content
     assert r.episodes_written == 1
