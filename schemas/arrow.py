@@ -2,19 +2,20 @@
 
 pyarrow's stubs return and take a bare ``Field`` (its data type unknown) in a schema's methods, a
 bare ``np.ndarray`` from ``to_numpy``, and leave ``Table.sort_by``'s options, the values of
-``FixedSizeListArray.from_arrays`` and the type arguments of a narrowed ``FixedSizeListType`` unknown:
-the ``# pyright: ignore`` below are those.
+``ListArray.from_arrays`` and ``FixedSizeListArray.from_arrays`` and the type arguments of a narrowed
+``FixedSizeListType`` unknown: the ``# pyright: ignore`` below are those.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Any, TypeAlias, TypeVar
+from typing import Any, Literal, TypeAlias, TypeVar, cast
 
 import pyarrow as pa
 from numpy.typing import NDArray
 
 Field: TypeAlias = "pa.Field[pa.DataType]"
+Order: TypeAlias = Literal["ascending", "descending"]
 V = TypeVar("V")
 
 
@@ -48,14 +49,39 @@ def to_numpy(column: pa.Array[Any] | pa.ChunkedArray[Any]) -> NDArray[Any]:
     return column.to_numpy(zero_copy_only=False)  # pyright: ignore[reportUnknownMemberType, reportUnknownVariableType]
 
 
-def sort_by(table: pa.Table, column: str) -> pa.Table:
-    """``table``'s rows sorted by ``column``, ascending."""
-    return table.sort_by(column)  # pyright: ignore[reportUnknownMemberType]
+def list_values(column: pa.ChunkedArray[Any]) -> NDArray[Any]:
+    """The values of a list column's rows, concatenated, as a NumPy array."""
+    lists = column.combine_chunks()
+    if not isinstance(lists, pa.ListArray | pa.FixedSizeListArray):
+        raise TypeError(f"{column.type}: not a list column")
+    # isinstance leaves the type arguments unknown; flatten's values are those of the column's value type
+    return to_numpy(lists.flatten())  # pyright: ignore[reportUnknownMemberType, reportUnknownArgumentType]
+
+
+def list_slots(column: pa.ChunkedArray[Any]) -> NDArray[Any]:
+    """Every value slot of a fixed-size list column's rows, a null row's (unspecified values) too, as a
+    NumPy array of rows × width values."""
+    lists = column.combine_chunks()
+    if not isinstance(lists, pa.FixedSizeListArray):
+        raise TypeError(f"{column.type}: not a fixed-size list column")
+    known = cast("pa.FixedSizeListArray[Any, int]", lists)  # isinstance leaves its type arguments unknown
+    width = known.type.list_size
+    return to_numpy(known.values.slice(known.offset * width, len(known) * width))
+
+
+def sort_by(table: pa.Table, keys: str | list[tuple[str, Order]]) -> pa.Table:
+    """``table``'s rows sorted by column ``keys`` (ascending), or by ``(column, order)`` pairs."""
+    return table.sort_by(keys)  # pyright: ignore[reportUnknownMemberType]
 
 
 def fixed_size_lists(values: pa.Array[Any], width: int) -> pa.FixedSizeListArray[Any, int]:
     """``values`` as rows of ``width`` each."""
     return pa.FixedSizeListArray.from_arrays(values, width)  # pyright: ignore[reportUnknownMemberType, reportUnknownVariableType]
+
+
+def lists(offsets: pa.Int32Array, values: pa.Array[Any]) -> pa.ListArray[Any]:
+    """``values`` as rows, row ``i`` holding ``values[offsets[i]:offsets[i + 1]]``."""
+    return pa.ListArray.from_arrays(offsets, values)  # pyright: ignore[reportUnknownMemberType]
 
 
 def column_list(table: pa.Table, name: str, kind: type[V]) -> list[V]:

@@ -30,9 +30,14 @@ from __future__ import annotations
 
 import functools
 import struct
+from typing import Any, Protocol
 
 import numpy as np
 import pyarrow as pa
+from numpy.typing import NDArray
+
+from schemas.arrays import BoolArray, F32Array, FloatArray, I64Array, IntArray
+from schemas.arrow import Field, field, list_size, list_slots, list_values
 
 CODEC_KEY = b"umigen.codec"
 POINTS_KEY = b"umigen.points"
@@ -44,14 +49,23 @@ _HEADER = struct.Struct("<3sBII")
 CHANNELS = 6
 
 
+class _Codec(Protocol):
+    """What this layout asks of numcodecs' Blosc (which has no type annotations)."""
+
+    def encode(self, buf: NDArray[Any]) -> bytes: ...
+
+    def decode(self, buf: memoryview) -> bytes: ...
+
+
 @functools.cache
-def _blosc():
-    import numcodecs
+def _blosc() -> _Codec:
+    import numcodecs  # pyright: ignore[reportMissingTypeStubs]
 
-    return numcodecs.Blosc(cname="lz4", clevel=5, shuffle=numcodecs.Blosc.BITSHUFFLE)
+    blosc = numcodecs.Blosc  # pyright: ignore[reportUnknownMemberType, reportUnknownVariableType]
+    return blosc(cname="lz4", clevel=5, shuffle=blosc.BITSHUFFLE)  # pyright: ignore[reportUnknownMemberType, reportUnknownVariableType]
 
 
-def cloud_field(name: str, points: int, relative_to: tuple[str, str] | None = None) -> pa.Field:
+def cloud_field(name: str, points: int, relative_to: tuple[str, str] | None = None) -> Field:
     """The field of a cloud column of ``points`` points per frame in this layout; ``relative_to``:
     the base cloud and pose columns its frames may be stored against."""
     metadata = {CODEC_KEY: CODEC, POINTS_KEY: str(points).encode()}
@@ -60,29 +74,32 @@ def cloud_field(name: str, points: int, relative_to: tuple[str, str] | None = No
     return pa.field(name, pa.binary(), metadata=metadata)
 
 
-def relative_to(field: pa.Field) -> tuple[str, str] | None:
+def relative_to(field: Field) -> tuple[str, str] | None:
     """The (base cloud, pose) columns a cloud column's frames may be stored against, if any."""
     value = (field.metadata or {}).get(RELATIVE_KEY)
-    return tuple(value.decode().split(",")) if value else None  # type: ignore[return-value]
+    if not value:
+        return None
+    cloud, pose = value.decode().split(",")
+    return cloud, pose
 
 
-def predict(base_xyz: np.ndarray, poses: np.ndarray) -> np.ndarray:
+def predict(base_xyz: F32Array, poses: FloatArray) -> F32Array:
     """(T, N, 3) base-frame points seen from cameras at ``poses`` (T, 7) (``T_base_cam`` as xyz + qx
     qy qz qw): R^T (p - t) per frame, as float32. Elementwise float64 arithmetic (no BLAS), so every
     machine, and every batch of frames, computes the same bits."""
-    poses = poses.astype(np.float64)
-    x, y, z, w = (poses[:, i, None] for i in range(3, 7))
+    pose = poses.astype(np.float64)
+    x, y, z, w = (pose[:, i, None] for i in range(3, 7))
     R = (
         (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
         (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
         (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
     )
-    d = [base_xyz[..., i].astype(np.float64) - poses[:, i, None] for i in range(3)]
+    d = [base_xyz[..., i].astype(np.float64) - pose[:, i, None] for i in range(3)]
     seen = [R[0][j] * d[0] + R[1][j] * d[1] + R[2][j] * d[2] for j in range(3)]
     return np.stack(seen, -1).astype(np.float32)
 
 
-def is_encoded(field: pa.Field) -> bool:
+def is_encoded(field: Field) -> bool:
     """Whether ``field`` is a cloud column in this layout (not a fixed-size list of floats); a column
     of another codec (a newer UMIGen's) is a ValueError naming it."""
     codec = (field.metadata or {}).get(CODEC_KEY)
@@ -91,14 +108,14 @@ def is_encoded(field: pa.Field) -> bool:
     return codec is not None
 
 
-def field_points(field: pa.Field) -> int:
+def field_points(field: Field) -> int:
     """Points per frame of a cloud column in either layout."""
     if is_encoded(field):
-        return int(field.metadata[POINTS_KEY])
-    return field.type.list_size // CHANNELS
+        return int((field.metadata or {})[POINTS_KEY])
+    return list_size(field) // CHANNELS
 
 
-def _stored_points(clouds: np.ndarray, counts: np.ndarray) -> np.ndarray:
+def _stored_points(clouds: F32Array, counts: IntArray) -> I64Array:
     """Points stored per frame: its count when every padding row is +0.0, else all N."""
     N = clouds.shape[1]
     padding = np.arange(N)[None, :, None] >= counts[:, None, None]
@@ -107,8 +124,8 @@ def _stored_points(clouds: np.ndarray, counts: np.ndarray) -> np.ndarray:
 
 
 def encode(
-    clouds: np.ndarray, counts: np.ndarray, relative: tuple[np.ndarray, np.ndarray] | None = None
-) -> pa.Array:
+    clouds: F32Array, counts: IntArray, relative: tuple[F32Array, FloatArray] | None = None
+) -> pa.BinaryArray:
     """(T, N, 6) float32 clouds and their (T,) point counts → a binary array of T stored frames;
     ``relative``: the (T, N, 6) base clouds and (T, 7) poses to store them against (a frame whose
     pose is not finite is stored on its own)."""
@@ -118,8 +135,8 @@ def encode(
     real = np.arange(N)[None, :, None] < stored[:, None, None]
     xyz = clouds[..., :3].view(np.uint32).copy()
     rgb = np.ascontiguousarray(clouds[..., 3:])
-    predicted = np.zeros(T, bool)
-    same_rgb = np.zeros(T, bool)
+    predicted: BoolArray = np.zeros(T, bool)
+    same_rgb: BoolArray = np.zeros(T, bool)
     if relative is not None:
         base, poses = relative
         predicted = np.isfinite(poses).all(axis=1)
@@ -129,7 +146,7 @@ def encode(
     whole = (~np.signbit(rgb) & (rgb <= 255) & (rgb == np.round(rgb))) | ~real
     as_bytes = whole.reshape(T, -1).all(axis=1)  # -0.0 would read back 0.0: not a whole byte
     rgb_u8 = np.where(as_bytes[:, None, None], rgb, 0).astype(np.uint8)
-    out = []
+    out: list[bytes] = []
     for t in range(T):
         n = int(stored[t])
         flags = PREDICTED * predicted[t] | RGB_SAME * same_rgb[t] | RGB_U8 * as_bytes[t]
@@ -140,7 +157,7 @@ def encode(
     return pa.array(out, pa.binary())
 
 
-def _decode_frame(value: pa.Buffer, points: int, out: np.ndarray) -> tuple[int, int]:
+def _decode_frame(value: pa.Buffer, points: int, out: F32Array) -> tuple[int, int]:
     """A stored frame into ``out`` (``points`` × 6 float32, zeroed by the caller), a predicted one's
     xyz still as its stored bits, rgb not filled when the base cloud's; returns (flags, points n)."""
     magic, flags, n, first = _HEADER.unpack_from(value)
@@ -157,8 +174,10 @@ def _decode_frame(value: pa.Buffer, points: int, out: np.ndarray) -> tuple[int, 
 
 
 def decode(
-    column: pa.Array | pa.ChunkedArray, points: int, relative: tuple[np.ndarray, np.ndarray] | None = None
-) -> np.ndarray:
+    column: pa.Array[Any] | pa.ChunkedArray[Any],
+    points: int,
+    relative: tuple[F32Array, FloatArray] | None = None,
+) -> F32Array:
     """A binary array of stored frames (no nulls) → (rows, points, 6) float32; ``relative``: the
     decoded (rows, N, 6) base clouds and (rows, 7) poses of frames stored against them."""
     out = np.zeros((len(column), points, CHANNELS), np.float32)
@@ -182,27 +201,27 @@ def decode(
     return out
 
 
-def fixed_rows(column: pa.ChunkedArray, shape: tuple[int, ...]) -> np.ndarray | None:
+def fixed_rows(column: pa.ChunkedArray[Any], shape: tuple[int, ...]) -> F32Array | None:
     """A fixed-size list column → (rows, *shape) float32 (None when every row is null)."""
     if column.null_count == len(column):
         return None
-    flat = column.combine_chunks().flatten().to_numpy(zero_copy_only=False)
+    flat = list_values(column)
     return flat.astype(np.float32, copy=False).reshape(len(column), *shape)
 
 
-def read(table: pa.Table, name: str, base: np.ndarray | None = None) -> np.ndarray | None:
+def read(table: pa.Table, name: str, base: F32Array | None = None) -> F32Array | None:
     """The cloud column ``name`` of frame rows ``table``, either layout → (rows, N, 6) float32 (None
     when every row is null); a compact column stored against a base cloud and pose needs those
     columns in ``table`` too (``relative_to``), the base cloud decoded already if given as ``base``."""
-    column, field = table[name], table.schema.field(name)
-    points = field_points(field)
-    if not is_encoded(field):
+    column, stored = table[name], field(table.schema, name)
+    points = field_points(stored)
+    if not is_encoded(stored):
         return fixed_rows(column, (points, CHANNELS))
     if column.null_count == len(column):
         return None
-    names = relative_to(field)
+    names = relative_to(stored)
     if names is None or table[names[1]].null_count == table.num_rows:
         return decode(column, points)
-    base, poses = read(table, names[0]) if base is None else base, table[names[1]].combine_chunks()
-    values = poses.values.slice(poses.offset * 7, len(poses) * 7)  # a null pose's slots: NaN, unused
-    return decode(column, points, (base, values.to_numpy(zero_copy_only=False).reshape(-1, 7)))
+    base = read(table, names[0]) if base is None else base
+    poses = list_slots(table[names[1]]).reshape(-1, 7)  # a null pose's slots: NaN, unused
+    return decode(column, points, (base, poses) if base is not None else None)

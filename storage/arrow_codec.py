@@ -14,13 +14,15 @@ episode's metadata becomes one row of ``episodes.lance`` (its full ``EpisodeMeta
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
+from numpy.typing import NDArray
 
 from schemas import cloud_column
-from schemas.arrow import Field
+from schemas.arrays import F32Array, FloatArray, I32Array
+from schemas.arrow import Field, field, fixed_size_lists, list_size, list_values, lists, sort_by, to_numpy
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
 
@@ -31,20 +33,20 @@ EXTRA_SHAPE = b"umigen.shape"
 """Field metadata of an extras column: the JSON per-frame shape of its array."""
 
 
-def _fixed(array: np.ndarray | None, T: int, width: int) -> pa.Array:
+def _fixed(array: FloatArray | None, T: int, width: int) -> pa.Array[Any]:
     """(T, ...) float32 → fixed_size_list<float32>[width]; None → a null column."""
     typ = pa.list_(pa.float32(), width)
     if array is None:
         return pa.nulls(T, typ)
     flat = np.ascontiguousarray(array, dtype=np.float32).reshape(-1)
-    return pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float32()), width)
+    return fixed_size_lists(pa.array(flat, pa.float32()), width)
 
 
-def _ragged(array: np.ndarray) -> pa.Array:
+def _ragged(array: F32Array) -> pa.Array[Any]:
     """(T, D) float32 → list<float32> (D may differ between sources)."""
     T, D = array.shape
-    offsets = pa.array(np.arange(0, (T + 1) * D, D, dtype=np.int32))
-    return pa.ListArray.from_arrays(offsets, pa.array(array.reshape(-1), pa.float32()))
+    offsets = pa.array(np.arange(0, (T + 1) * D, D, dtype=np.int32), pa.int32())
+    return lists(offsets, pa.array(array.reshape(-1), pa.float32()))
 
 
 CAM_RELATIVE_TO = ("point_cloud", "cam_pose")
@@ -52,20 +54,21 @@ CAM_RELATIVE_TO = ("point_cloud", "cam_pose")
 
 
 def _cloud(
-    array: np.ndarray | None,
-    counts: np.ndarray,
+    array: F32Array | None,
+    counts: I32Array,
     T: int,
     N: int,
     compact: bool,
-    relative: tuple[np.ndarray, np.ndarray | None] | None = None,
-) -> pa.Array:
+    relative: tuple[F32Array, F32Array | None] | None = None,
+) -> pa.Array[Any]:
     """(T, N, 6) float32 → the stored cloud column (compact or fixed-size; a compact one against
     ``relative``'s base clouds and poses when the poses exist); None → a null column."""
     if not compact:
         return _fixed(array, T, N * 6)
     if array is None:
         return pa.nulls(T, pa.binary())
-    against = relative if relative is not None and relative[1] is not None else None
+    base, poses = relative if relative is not None else (None, None)
+    against = (base, poses) if base is not None and poses is not None else None
     return cloud_column.encode(np.asarray(array, dtype=np.float32), counts, against)
 
 
@@ -74,14 +77,16 @@ def frames_table(episode: Episode, compact: bool = True) -> pa.Table:
     fixed-size lists (``compact=False``: into a dataset written before)."""
     T, N = episode.length, episode.num_points
     lin = episode.meta.lineage
-    cols: dict[str, pa.Array] = {
+    counts = episode.point_count
+    assert counts is not None  # Episode.__post_init__ sets it
+    cols: dict[str, pa.Array[Any]] = {
         "episode_id": pa.array([episode.meta.episode_id] * T, pa.string()),
         "frame": pa.array(np.arange(T, dtype=np.int32)),
-        "point_cloud": _cloud(episode.point_cloud, episode.point_count, T, N, compact),
-        "point_count": pa.array(episode.point_count, pa.int32()),
+        "point_cloud": _cloud(episode.point_cloud, counts, T, N, compact),
+        "point_count": pa.array(counts, pa.int32()),
         "point_cloud_cam": _cloud(
             episode.point_cloud_cam,
-            episode.point_count,
+            counts,
             T,
             N,
             compact,
@@ -114,9 +119,9 @@ def frames_table(episode: Episode, compact: bool = True) -> pa.Table:
                 episode.meta.episode_id, f"extras.{key}", f"holds {value.dtype}: only numbers are stored"
             )
         flat = pa.array(np.ascontiguousarray(value).reshape(-1))
-        cols[key] = pa.FixedSizeListArray.from_arrays(flat, int(np.prod(value.shape[1:])))
+        cols[key] = fixed_size_lists(flat, int(np.prod(value.shape[1:])))
         shapes[key] = json.dumps(list(value.shape[1:])).encode()
-    clouds = {
+    clouds: dict[str, Field] = {
         "point_cloud": cloud_column.cloud_field("point_cloud", N),
         "point_cloud_cam": cloud_column.cloud_field("point_cloud_cam", N, CAM_RELATIVE_TO),
     }
@@ -125,7 +130,7 @@ def frames_table(episode: Episode, compact: bool = True) -> pa.Table:
         clouds.get(k) or pa.field(k, c.type, metadata={EXTRA_SHAPE: shapes[k]} if k in shapes else None)
         for k, c in cols.items()
     )
-    return pa.table(cols, schema=schema)
+    return pa.Table.from_arrays(list(cols.values()), schema=schema)
 
 
 def points_per_frame(field: Field) -> int | None:
@@ -140,7 +145,9 @@ def points_per_frame(field: Field) -> int | None:
     return None
 
 
-def episode_row(episode: Episode, flow_run_id: str | None, frames_version: int, content_hash: str) -> dict:
+def episode_row(
+    episode: Episode, flow_run_id: str | None, frames_version: int, content_hash: str
+) -> dict[str, str | int | bool | None]:
     """The ``episodes.lance`` row of ``episode``."""
     m, lin = episode.meta, episode.meta.lineage
     return {
@@ -187,53 +194,53 @@ EPISODES_SCHEMA = pa.schema(
 )
 
 
-def _unragged(column: pa.ChunkedArray) -> np.ndarray:
-    arr = column.combine_chunks()
-    flat = arr.flatten().to_numpy(zero_copy_only=False).astype(np.float32, copy=False)
-    return flat.reshape(len(arr), -1)
+def _unragged(column: pa.ChunkedArray[Any]) -> F32Array:
+    flat = list_values(column).astype(np.float32, copy=False)
+    return flat.reshape(len(column), -1)
 
 
-def _extra(frames: pa.Table, name: str, N: int) -> np.ndarray | None:
+def _extra(frames: pa.Table, name: str, N: int) -> NDArray[Any] | None:
     """An extras column as (T, *shape) of its stored number type; one written before shapes were
     recorded comes back as (T, N, 6) float32 when it is N points wide, else (T, width)."""
-    column, field = frames[name], frames.schema.field(name)
+    column, stored = frames[name], field(frames.schema, name)
     if column.null_count == len(column):
         return None
     T = len(column)
-    if field.metadata and EXTRA_SHAPE in field.metadata:
-        flat = column.combine_chunks().flatten().to_numpy(zero_copy_only=False)
-        return flat.reshape(T, *json.loads(field.metadata[EXTRA_SHAPE]))
-    width = field.type.list_size
-    value = cloud_column.fixed_rows(column, (width,))
+    if stored.metadata and EXTRA_SHAPE in stored.metadata:
+        return list_values(column).reshape(T, *json.loads(stored.metadata[EXTRA_SHAPE]))
+    width = list_size(stored)
+    value = list_values(column).astype(np.float32, copy=False).reshape(T, width)
     return value.reshape(T, -1, 6) if width % 6 == 0 and width // 6 == N else value
 
 
 def episode_from_tables(meta_json: str, frames: pa.Table) -> Episode:
     """Rebuild an Episode from its ``meta_json`` and its frame rows (any order)."""
     meta = EpisodeMeta.model_validate_json(meta_json)
-    order = frames["frame"]
-    if len(order) > 1 and not pc.all(pc.less(order[:-1], order[1:])).as_py():
-        frames = frames.sort_by("frame")
+    order = to_numpy(frames["frame"])
+    if len(order) > 1 and not (order[:-1] < order[1:]).all():
+        frames = sort_by(frames, "frame")
     T = frames.num_rows
-    N = cloud_column.field_points(frames.schema.field("point_cloud"))
+    N = cloud_column.field_points(field(frames.schema, "point_cloud"))
     contract = {"episode_id", "frame", "point_count", "agent_pos", "action", "gripper", "timestamp_s"}
     contract |= {"point_cloud", *OPTIONAL_FIXED, *LINEAGE_COLUMNS}
-    extras = {}
+    extras: dict[str, NDArray[Any]] = {}
     for name in frames.column_names:
         if name not in contract and (value := _extra(frames, name, N)) is not None:
             extras[name] = value
     gripper, stamps = frames["gripper"], frames["timestamp_s"]
     point_cloud = cloud_column.read(frames, "point_cloud")
+    if point_cloud is None:
+        raise ValueError(f"episode {meta.episode_id}: every frame's point_cloud is null")
     return Episode(
         meta=meta,
         point_cloud=point_cloud,
-        point_count=frames["point_count"].to_numpy().astype(np.int32),
+        point_count=to_numpy(frames["point_count"]).astype(np.int32),
         point_cloud_cam=cloud_column.read(frames, "point_cloud_cam", base=point_cloud),
         agent_pos=_unragged(frames["agent_pos"]),
         action=_unragged(frames["action"]),
         ee_pose=cloud_column.fixed_rows(frames["ee_pose"], (7,)),
         cam_pose=cloud_column.fixed_rows(frames["cam_pose"], (7,)),
-        gripper=None if gripper.null_count == T else gripper.to_numpy().astype(np.float32),
-        timestamp_s=None if stamps.null_count == T else stamps.to_numpy().astype(np.float64),
+        gripper=None if gripper.null_count == T else to_numpy(gripper).astype(np.float32),
+        timestamp_s=None if stamps.null_count == T else to_numpy(stamps).astype(np.float64),
         extras=extras,
     )

@@ -23,7 +23,9 @@ import lance
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from schemas.arrow import Order, column_list, sort_by
 from storage.arrow_codec import EPISODES_SCHEMA, episode_from_tables
+from storage.lance_api import merge_transaction
 from storage.location import EPISODES, FRAMES, storage_options, table_uri
 from storage.lock import WriterLease
 from storage.read import FRAMES_VERSION_KEY, DatasetRef, Version, open_version, sql_strings
@@ -102,14 +104,15 @@ def _inspect(version: Version) -> _Findings:
     stats = _frame_stats(version.frames).to_pylist()
     episodes = version.episodes.to_table(columns=[EPISODE_KEY, "length"])
     counts = episodes.group_by(EPISODE_KEY).aggregate([("length", "count")]).to_pylist()
-    lengths = dict(zip(episodes[EPISODE_KEY].to_pylist(), episodes["length"].to_pylist(), strict=True))
+    ids, length_values = column_list(episodes, EPISODE_KEY, str), column_list(episodes, "length", int)
+    lengths = dict(zip(ids, length_values, strict=True))
     duplicates = {
         s[EPISODE_KEY]: s["frame_count"] - s["frame_count_distinct"]
         for s in stats
         if s["frame_count"] > s["frame_count_distinct"]
     }
     found = {s[EPISODE_KEY]: s for s in stats}
-    mismatched = {}
+    mismatched: dict[str, str] = {}
     for eid, length in lengths.items():
         s = found.get(eid)
         why = (
@@ -156,8 +159,8 @@ def _last_copies(table: lance.LanceDataset, ids: list[str], keys: list[str]) -> 
     """The rows of episodes ``ids`` in ``table``, one per ``keys``: the last written (highest row
     address)."""
     rows = table.to_table(filter=f"{EPISODE_KEY} IN ({sql_strings(ids)})", with_row_address=True)
-    order = [(k, "ascending") for k in keys] + [(ROW_ADDRESS, "descending")]
-    rows = rows.take(pc.sort_indices(rows, order))
+    order: list[tuple[str, Order]] = [(k, "ascending") for k in keys]
+    rows = sort_by(rows, [*order, (ROW_ADDRESS, "descending")])
     values = rows.select(keys).to_pylist()
     first = [i for i, k in enumerate(values) if i == 0 or k != values[i - 1]]
     return rows.take(pa.array(first, pa.int64())).drop_columns([ROW_ADDRESS])
@@ -166,9 +169,9 @@ def _last_copies(table: lance.LanceDataset, ids: list[str], keys: list[str]) -> 
 def _rebuilt_differs(episodes: pa.Table, frames: pa.Table) -> dict[str, str]:
     """Episodes (one row each in ``episodes``) whose ``frames`` (one row per key) do not rebuild the
     episode their row describes."""
-    out = {}
+    out: dict[str, str] = {}
     for row in episodes.to_pylist():
-        mine = frames.filter(pc.equal(frames[EPISODE_KEY], row[EPISODE_KEY]))
+        mine = frames.filter(pc.field(EPISODE_KEY) == row[EPISODE_KEY])
         if mine.num_rows != row["length"]:
             out[row[EPISODE_KEY]] = f"length {row['length']}, {mine.num_rows} distinct frames"
         elif content_hash(episode_from_tables(row["meta_json"], mine)) != row["content_hash"]:
@@ -179,7 +182,7 @@ def _rebuilt_differs(episodes: pa.Table, frames: pa.Table) -> dict[str, str]:
 def _rewrite(uri: str, frames: pa.Table, episodes: pa.Table, untrusted: set[str], lease: WriterLease) -> int:
     """Replace the rows of the episodes in ``episodes`` by ``frames`` and ``episodes`` (one row per
     key), marking ``untrusted`` for rewriting; returns the new complete frames version."""
-    ids = sorted(episodes[EPISODE_KEY].to_pylist())
+    ids = sorted(column_list(episodes, EPISODE_KEY, str))
     props = {f"{LINEAGE_PREFIX}flow": "repair", EPISODES_PROP: json.dumps(ids)}
     frames_uri = table_uri(uri, FRAMES)
     lease.check()
@@ -207,8 +210,7 @@ def _commit_merge(uri: str, rows: pa.Table, keys: list[str], ids: list[str], pro
         .when_not_matched_insert_all()
         .when_not_matched_by_source_delete(f"{EPISODE_KEY} IN ({sql_strings(ids)})")
     )
-    txn, _ = builder.execute_uncommitted(rows)
-    txn = dataclasses.replace(txn, transaction_properties={**(txn.transaction_properties or {}), **props})
+    txn = merge_transaction(builder, rows, props)
     lance.LanceDataset.commit(uri, txn, read_version=txn.read_version, storage_options=storage_options(uri))
 
 
