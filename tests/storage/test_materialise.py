@@ -226,6 +226,13 @@ def test_a_writer_killed_between_its_two_commits_is_repaired_by_the_next_write(t
     assert materialise(uri, [before]).episodes_written == 0  # consistent again: nothing more to write
 
 
+def test_no_episodes_onto_a_first_write_killed_before_its_episodes_commit_is_refused(tmp_path):
+    uri = str(tmp_path)  # only the frames of the dataset's first write were committed
+    merge_commit(f"{uri}/frames.lance", frames_table(make_episode("a")), FRAME_KEYS, {EPISODES_PROP: '["a"]'})
+    with pytest.raises(ValueError, match="nothing to materialise"):
+        materialise(uri, [])
+
+
 def test_extras_read_back_with_their_dtype_and_shape(tmp_path):
     ep = make_episode("a")
     ep.extras["object_poses"] = np.random.default_rng(1).normal(size=(5, 2, 7))  # float64 (T, K, 7)
