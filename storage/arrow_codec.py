@@ -77,16 +77,14 @@ def frames_table(episode: Episode, compact: bool = True) -> pa.Table:
     fixed-size lists (``compact=False``: into a dataset written before)."""
     T, N = episode.length, episode.num_points
     lin = episode.meta.lineage
-    counts = episode.point_count
-    assert counts is not None  # Episode.__post_init__ sets it
     cols: dict[str, pa.Array[Any]] = {
         "episode_id": pa.array([episode.meta.episode_id] * T, pa.string()),
         "frame": pa.array(np.arange(T, dtype=np.int32)),
-        "point_cloud": _cloud(episode.point_cloud, counts, T, N, compact),
-        "point_count": pa.array(counts, pa.int32()),
+        "point_cloud": _cloud(episode.point_cloud, episode.point_count, T, N, compact),
+        "point_count": pa.array(episode.point_count, pa.int32()),
         "point_cloud_cam": _cloud(
             episode.point_cloud_cam,
-            counts,
+            episode.point_count,
             T,
             N,
             compact,
