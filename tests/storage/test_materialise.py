@@ -21,7 +21,7 @@ from storage import (
     restore_version,
 )
 from storage.arrow_codec import frames_table
-from storage.write import EPISODES_PROP, FRAME_KEYS, _as_legacy_extras, _merge, tag_conflict
+from storage.write import EPISODES_PROP, FRAME_KEYS, _as_legacy_extras, merge_commit, tag_conflict
 
 
 def make_episode(eid: str, T: int = 5, N: int = 16, seed: int = 0, **lineage) -> Episode:
@@ -218,12 +218,19 @@ def test_a_writer_killed_between_its_two_commits_is_repaired_by_the_next_write(t
     before = make_episode("a")
     materialise(uri, [before])
     killed = make_episode("a", seed=9)  # its frames committed, its episodes commit never happened
-    _merge(f"{uri}/frames.lance", frames_table(killed), FRAME_KEYS, {EPISODES_PROP: '["a"]'})
+    merge_commit(f"{uri}/frames.lance", frames_table(killed), FRAME_KEYS, {EPISODES_PROP: '["a"]'})
     materialise(uri, [make_episode("z", seed=3)])  # an unrelated write first: "a" stays suspect
     r = materialise(uri, [before])  # the re-run of the previous content
     assert r.episodes_written == 1
     np.testing.assert_array_equal(read_episode(uri, "a").point_cloud, before.point_cloud)
     assert materialise(uri, [before]).episodes_written == 0  # consistent again: nothing more to write
+
+
+def test_no_episodes_onto_a_first_write_killed_before_its_episodes_commit_is_refused(tmp_path):
+    uri = str(tmp_path)  # only the frames of the dataset's first write were committed
+    merge_commit(f"{uri}/frames.lance", frames_table(make_episode("a")), FRAME_KEYS, {EPISODES_PROP: '["a"]'})
+    with pytest.raises(ValueError, match="nothing to materialise"):
+        materialise(uri, [])
 
 
 def test_extras_read_back_with_their_dtype_and_shape(tmp_path):
