@@ -7,7 +7,7 @@ import pytest
 import zarr
 
 from schemas import Episode, EpisodeMeta, InputError
-from umigen.io.dp3_zarr import read_dp3_zarr, write_dp3_zarr
+from umigen.io.dp3_zarr import read_dp3_zarr, umigen_attrs, write_dp3_zarr
 
 
 def episode(eid: str, counts: list[int], n: int = 8, seed: int = 0) -> Episode:
@@ -73,3 +73,19 @@ def test_a_badly_shaped_array_is_one_line_naming_it(tmp_path, array, value, mess
     root[array] = value
     with pytest.raises(InputError, match=f"in.zarr: {message}"):
         read_dp3_zarr(path)
+
+
+def test_a_group_where_an_array_belongs_is_one_line_naming_it(tmp_path):
+    path = write_dp3_zarr(tmp_path / "in.zarr", [episode("a", [8, 8])])
+    root = zarr.open_group(str(path), mode="a", zarr_format=2)
+    del root["data/state"]
+    root.require_group("data/state")
+    with pytest.raises(InputError, match=r"in\.zarr: data/state: a group, not an array"):
+        read_dp3_zarr(path)
+
+
+def test_umigen_attributes_are_what_an_export_wrote_and_empty_when_not_ours(tmp_path):
+    path = write_dp3_zarr(tmp_path / "in.zarr", [episode("a", [8, 8])], attrs={"source": "s"})
+    assert umigen_attrs(path) == {"frame": "base", "source": "s"}
+    zarr.open_group(str(path), mode="a", zarr_format=2).attrs["umigen"] = 3  # another tool's value
+    assert umigen_attrs(path) == {}

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import zarr
+import zarr.errors
 
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
@@ -26,12 +27,13 @@ def _array(group: zarr.Group, key: str, path: Path) -> np.ndarray:
     before any of its data is read)."""
     try:
         array = group[key]
-        kind = np.dtype(array.dtype).kind
     except KeyError:
         raise InputError(path, key, "array missing") from None
-    except (ValueError, TypeError, AttributeError, zarr.errors.BaseZarrError) as err:
+    except (ValueError, TypeError, zarr.errors.BaseZarrError) as err:
         raise InputError(path, key, f"unreadable array ({err}): a DP3 zarr holds numbers only") from None
-    if kind not in "biuf":
+    if not isinstance(array, zarr.Array):
+        raise InputError(path, key, "a group, not an array: a DP3 zarr holds numbers only")
+    if np.dtype(array.dtype).kind not in "biuf":
         raise InputError(path, key, f"holds {array.dtype}: a DP3 zarr holds numbers only")
     return np.asarray(array[:])
 
@@ -101,6 +103,7 @@ def dense_clouds(episode: Episode) -> np.ndarray:
     repeating its real points in order: DP3's layout has no per-frame count, so padding written as
     is would read back as real points at the origin."""
     cloud, counts = episode.point_cloud, episode.point_count
+    assert counts is not None, "Episode fills point_count on construction"
     if np.all(counts == cloud.shape[1]):
         return cloud
     if np.any(counts == 0):
@@ -162,6 +165,7 @@ def write_dp3_zarr(
 def umigen_attrs(path: Path | str) -> dict:
     """The ``umigen`` attributes an export wrote into a DP3 zarr's root group (empty if none)."""
     try:
-        return dict(zarr.open_group(str(path), mode="r").attrs.get("umigen", {}))
+        attrs = zarr.open_group(str(path), mode="r").attrs.get("umigen", {})
     except (FileNotFoundError, ValueError, zarr.errors.BaseZarrError):
         return {}
+    return dict(attrs) if isinstance(attrs, dict) else {}

@@ -108,10 +108,11 @@ def _columns(
         CLOUD: np.concatenate([_clouds(e, frame) for e in episodes]),
         ACTION: np.concatenate([e.action for e in episodes]),
     }
-    if EE_POSE in poses:
-        cols[EE_POSE] = np.concatenate([e.ee_pose for e in episodes])
-    if CAM_POSE in poses:
-        cols[CAM_POSE] = np.concatenate([e.cam_pose for e in episodes])
+    stacks = {EE_POSE: [e.ee_pose for e in episodes], CAM_POSE: [e.cam_pose for e in episodes]}
+    for key in poses:
+        stack = [p for p in stacks[key] if p is not None]
+        assert len(stack) == len(episodes), f"{key} is written only when every episode has one"
+        cols[key] = np.concatenate(stack)
     frame_index = np.concatenate([np.arange(t) for t in T])
     cols["timestamp"] = (frame_index / fps).astype(np.float32)
     cols["frame_index"] = frame_index.astype(np.int64)
@@ -130,12 +131,10 @@ def _arrow(values: np.ndarray) -> pa.Array:
         return pa.array(values)
     if values.ndim == 2:
         return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), values.shape[1])
-    inner = pa.ListArray.from_arrays(
-        pa.array(np.arange(0, values.shape[0] * values.shape[1] + 1, dtype=np.int32) * values.shape[2]),
-        pa.array(values.reshape(-1)),
-    )
+    offsets = np.arange(0, values.shape[0] * values.shape[1] + 1, dtype=np.int32) * values.shape[2]
+    inner = pa.ListArray.from_arrays(pa.array(offsets, pa.int32()), pa.array(values.reshape(-1)))
     outer = np.arange(0, values.shape[0] + 1, dtype=np.int32) * values.shape[1]
-    return pa.ListArray.from_arrays(pa.array(outer), inner)
+    return pa.ListArray.from_arrays(pa.array(outer, pa.int32()), inner)
 
 
 def _files(episodes: Sequence[Episode]) -> list[list[int]]:
@@ -329,16 +328,12 @@ def _cloud_feature(features: dict, info_path: Path) -> str:
 def _tasks(root: Path) -> dict[int, str]:
     table = pq.read_table(root / TASKS)
     names = table.column("task" if "task" in table.column_names else "__index_level_0__").to_pylist()
-    return dict(zip(table.column("task_index").to_pylist(), names, strict=True))
+    return {int(i): str(n) for i, n in zip(table.column("task_index").to_numpy(), names, strict=True)}
 
 
 def _numpy(column: pa.ChunkedArray, shape: list[int]) -> np.ndarray:
     arr = column.combine_chunks()
-    while (
-        pa.types.is_list(arr.type)
-        or pa.types.is_fixed_size_list(arr.type)
-        or pa.types.is_large_list(arr.type)
-    ):
+    while isinstance(arr, pa.ListArray | pa.FixedSizeListArray | pa.LargeListArray):
         arr = arr.flatten()
     return arr.to_numpy(zero_copy_only=False).reshape(len(column), *[s for s in shape if shape != [1]])
 
@@ -427,7 +422,8 @@ def read_lerobot(path: Path | str) -> list[Episode]:
                 agent_pos=arrays[STATE][rows].astype(np.float32),
                 action=arrays[ACTION][rows].astype(np.float32),
                 timestamp_s=stamps,
-                **pose,
+                ee_pose=pose.get("ee_pose"),
+                cam_pose=pose.get("cam_pose"),
             )
         )
     return out

@@ -371,6 +371,7 @@ def _write_session(
     _write_csv(root / "frames.csv", ("frame", "timestamp_s"), ([i, repr(t)] for i, t in enumerate(depth_s)))
 
     if poses_file is None:
+        assert streams.pose is not None, "_poses_source gives no poses file only for a bag with a pose stream"
         pose_log, rows = _read_poses(playback, streams.pose)
         notes += pose_log.check(bag, allow_gaps)
         if pose_log.domain(bag) != domain:
@@ -385,7 +386,8 @@ def _write_session(
     if streams.color is None:
         color_notes = ["no colour stream"]
     else:
-        color_notes = _write_color(bag, root, playback, streams, depth_s, domain, allow_gaps)
+        color = streams.color
+        color_notes = _write_color(bag, root, playback, color, streams.depth, depth_s, domain, allow_gaps)
     summary = [
         f"from RealSense recording {bag.name}",
         f"timestamps: librealsense {domain} clock, seconds",
@@ -452,19 +454,20 @@ def _write_color(
     bag: Path,
     root: Path,
     playback: _Playback,
-    streams: Streams,
+    color: tuple[rs.sensor, rs.video_stream_profile],
+    depth: tuple[rs.sensor, rs.video_stream_profile],
     depth_s: np.ndarray,
     domain: str,
     allow_gaps: bool,
 ) -> list[str]:
     """Write ``color/<depth index>.png`` for every depth frame when the colour stream is aligned to the
     depth stream; returns notes saying what was done (and listing allowed frame gaps)."""
-    sensor, profile = streams.color
+    sensor, profile = color
     fmt = profile.format().name
     if fmt not in TO_RGB:
         return [f"colour not written: format {fmt} not supported"]
-    if not aligned(streams.depth[1], profile):
-        k_color, k_depth = profile.get_intrinsics(), streams.depth[1].get_intrinsics()
+    if not aligned(depth[1], profile):
+        k_color, k_depth = profile.get_intrinsics(), depth[1].get_intrinsics()
         return [
             f"colour not written: its {k_color.width}x{k_color.height} stream is not aligned to the "
             f"{k_depth.width}x{k_depth.height} depth stream"
@@ -490,7 +493,7 @@ def _write_color(
     color_s = log.seconds()
     nearest = _nearest(color_s, depth_s)
     worst = float(np.max(np.abs(color_s[nearest] - depth_s)))
-    depth_fps = streams.depth[1].fps()
+    depth_fps = depth[1].fps()
     tolerance = 0.5 / depth_fps if depth_fps > 0 else 0.0
     if worst > tolerance:
         shutil.rmtree(raw)

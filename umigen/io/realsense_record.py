@@ -164,10 +164,17 @@ def reproject_color(
 
 
 @dataclasses.dataclass(frozen=True)
-class _Item:
-    kind: str
+class _Image:
+    kind: str  # "depth" or "color"
     t_s: float
-    payload: object
+    image: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class _Pose:
+    t_s: float
+    pose: tuple[float, ...]  # (tx, ty, tz, qx, qy, qz, qw)
+    confidence: int
 
 
 class _ColorMatcher:
@@ -199,7 +206,7 @@ class Recorder:
         self, streams: Streams, writer: SessionWriter, gripper, *, live: bool, poses: Path | None = None
     ) -> None:
         self.streams, self.writer, self.gripper, self.poses = streams, writer, gripper, poses
-        self.queue: queue.Queue[_Item | None] = queue.Queue(maxsize=LIVE_QUEUE_FRAMES if live else 0)
+        self.queue: queue.Queue[_Image | _Pose | None] = queue.Queue(maxsize=LIVE_QUEUE_FRAMES if live else 0)
         self.stats = RecorderStats()
         self.domains: dict[str, set[str]] = collections.defaultdict(set)
         self._errors: list[BaseException] = []
@@ -226,7 +233,7 @@ class Recorder:
 
     # --- callbacks (librealsense's threads) --------------------------------------------------------
 
-    def _put(self, item: _Item) -> None:
+    def _put(self, item: _Image | _Pose) -> None:
         try:
             self.queue.put_nowait(item)
         except queue.Full:
@@ -238,31 +245,22 @@ class Recorder:
             t_s = float(frame.get_timestamp()) / 1000.0
             self.domains[kind].add(frame.get_frame_timestamp_domain().name)
             stats = self.stats.streams.setdefault(kind, StreamStats(kind))
+            item: _Image | _Pose
             if kind == "depth":
-                payload = np.array(frame.as_depth_frame().get_data(), dtype=np.uint16, copy=True)
+                depth = np.array(frame.as_depth_frame().get_data(), dtype=np.uint16, copy=True)
+                item = _Image(kind, t_s, depth)
                 stats.add(frame.get_frame_number())
             elif kind == "color":
                 fmt = frame.get_profile().format().name
-                payload = np.ascontiguousarray(
-                    TO_RGB[fmt](np.asanyarray(frame.as_video_frame().get_data())), dtype=np.uint8
-                )
+                rgb = TO_RGB[fmt](np.asanyarray(frame.as_video_frame().get_data()))
+                item = _Image(kind, t_s, np.ascontiguousarray(rgb, dtype=np.uint8))
                 stats.add(frame.get_frame_number())
             else:
                 p = frame.as_pose_frame().get_pose_data()
-                payload = (
-                    (
-                        p.translation.x,
-                        p.translation.y,
-                        p.translation.z,
-                        p.rotation.x,
-                        p.rotation.y,
-                        p.rotation.z,
-                        p.rotation.w,
-                    ),
-                    int(p.tracker_confidence),
-                )
-                stats.add(frame.get_frame_number(), payload[1])
-            self._put(_Item(kind, t_s, payload))
+                t, q = p.translation, p.rotation
+                item = _Pose(t_s, (t.x, t.y, t.z, q.x, q.y, q.z, q.w), int(p.tracker_confidence))
+                stats.add(frame.get_frame_number(), item.confidence)
+            self._put(item)
         except BaseException as err:  # raised on the recording thread by stop()
             self._errors.append(err)
 
@@ -285,13 +283,12 @@ class Recorder:
     def _write_loop(self) -> None:
         try:
             while (item := self.queue.get()) is not None:
-                if item.kind == "depth":
-                    self._pending.append((item.t_s, item.payload))
+                if isinstance(item, _Pose):
+                    self.writer.add_pose(item.t_s, item.pose, item.confidence)
+                elif item.kind == "depth":
+                    self._pending.append((item.t_s, item.image))
                 elif item.kind == "color" and self._matcher is not None:
-                    self._matcher.colors.append((item.t_s, item.payload))
-                elif item.kind == "pose":
-                    pose, confidence = item.payload
-                    self.writer.add_pose(item.t_s, pose, confidence)
+                    self._matcher.colors.append((item.t_s, item.image))
                 self._flush_pending(ended=False)
             self._flush_pending(ended=True)
         except BaseException as err:

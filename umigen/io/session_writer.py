@@ -70,6 +70,7 @@ class SessionWriter:
         if color:
             (root / "color").mkdir()
         self.root, self.manifest, self.color = root, manifest, color
+        self.recording: RecordingStatus = manifest.recording
         self._write_manifest(manifest)
         self.frames = _Table(root / "frames.csv", ("frame", "timestamp_s"))
         self.poses = _Table(root / "poses.csv", POSE_COLUMNS)
@@ -117,7 +118,7 @@ class SessionWriter:
         for table in (self.frames, self.poses, self.gripper, self.confidence):
             if table is not None:
                 table.close()
-        status = self.manifest.recording.model_copy(update={"complete": True, "stopped_by": stopped_by})
+        status = self.recording.model_copy(update={"complete": True, "stopped_by": stopped_by})
         self._write_manifest(
             self.manifest.model_copy(update={"recording": status, "notes": "; ".join(notes)})
         )
