@@ -16,6 +16,7 @@ from schemas.calibration import CharucoBoard
 from schemas.camera import Intrinsics
 
 MIN_CORNERS = 6
+NO_DISTORTION = np.empty(0)  # OpenCV reads empty distortion coefficients as none (what None passes)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,11 +55,11 @@ def board_image(spec: CharucoBoard, px_per_m: float) -> np.ndarray:
 
 
 def _pose(object_points: np.ndarray, image_points: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, float]:
-    ok, rvec, tvec = cv2.solvePnP(object_points, image_points, K, None, flags=cv2.SOLVEPNP_ITERATIVE)
+    ok, rvec, tvec = cv2.solvePnP(object_points, image_points, K, NO_DISTORTION, flags=cv2.SOLVEPNP_ITERATIVE)
     if not ok:
         raise ValueError("PnP failed")
-    rvec, tvec = cv2.solvePnPRefineLM(object_points, image_points, K, None, rvec, tvec)
-    projected, _ = cv2.projectPoints(object_points, rvec, tvec, K, None)
+    rvec, tvec = cv2.solvePnPRefineLM(object_points, image_points, K, NO_DISTORTION, rvec, tvec)
+    projected, _ = cv2.projectPoints(object_points, rvec, tvec, K, NO_DISTORTION)
     rms = float(np.sqrt(np.mean(np.sum((projected.reshape(-1, 2) - image_points) ** 2, axis=1))))
     T = np.eye(4)
     T[:3, :3] = cv2.Rodrigues(rvec)[0]

@@ -100,9 +100,9 @@ class GroundTruth:
                 name=str(name),
                 vertices=self.mesh_vertices[v_off[i] : v_off[i + 1]],
                 triangles=self.mesh_triangles[t_off[i] : t_off[i + 1]],
-                color=tuple(float(c) for c in self.mesh_colors[i]),
+                color=(float(r), float(g), float(b)),
             )
-            for i, name in enumerate(self.mesh_names)
+            for i, (name, (r, g, b)) in enumerate(zip(self.mesh_names, self.mesh_colors, strict=True))
         ]
 
     def scene_at(self, frame: int) -> o3d.t.geometry.RaycastingScene:

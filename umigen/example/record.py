@@ -205,7 +205,10 @@ def record_session(
         "T_tracker_ee": rig.T_tracker_ee(),
     }
     calibration = Calibration(
-        **{k: Transform.from_array(v) for k, v in calib.items()}, depth_range_m=rig.DEPTH_RANGE_M
+        T_tracker_cam=Transform.from_array(calib["T_tracker_cam"]),
+        T_base_odom=Transform.from_array(calib["T_base_odom"]),
+        T_tracker_ee=Transform.from_array(calib["T_tracker_ee"]),
+        depth_range_m=rig.DEPTH_RANGE_M,
     )
     manifest = SessionManifest(
         session_id=session_id,

@@ -20,6 +20,8 @@ import open3d as o3d
 
 from umigen.geometry import apply, compose, rot_z, translation
 
+CPU = o3d.core.Device("CPU:0")  # where the ray-casting scene holds its meshes
+
 KIWI_SEMI_AXES_M = (0.029, 0.0235, 0.0225)
 PLATE_RADIUS_M = 0.065
 PLATE_HEIGHT_M = 0.015
@@ -134,5 +136,8 @@ def raycasting_scene(meshes: list[Mesh], T_base_mesh: np.ndarray) -> o3d.t.geome
     scene = o3d.t.geometry.RaycastingScene()
     for mesh, pose in zip(meshes, T_base_mesh, strict=True):
         verts = apply(pose, mesh.vertices).astype(np.float32)
-        scene.add_triangles(o3d.core.Tensor(verts), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
+        triangles = mesh.triangles.astype(np.uint32)
+        scene.add_triangles(
+            o3d.core.Tensor(verts, o3d.core.float32, CPU), o3d.core.Tensor(triangles, o3d.core.uint32, CPU)
+        )
     return scene

@@ -102,7 +102,8 @@ def render(
     """Render one L515 frame of ``scene`` (mesh ``i`` has albedo ``colors[i]``, (M, 3) in [0, 1]) from the
     camera at ``T_base_cam`` (4, 4, base frame); ``rng`` draws the noise and dropouts."""
     H, W = intrinsics.height, intrinsics.width
-    rays_cam, ray_len = pixel_rays_cam(intrinsics)
+    # Intrinsics is frozen, so hashable (model_config's frozen=True, which pyright does not read)
+    rays_cam, ray_len = pixel_rays_cam(intrinsics)  # pyright: ignore[reportArgumentType]
     hits, dirs = cast(scene, T_base_cam, rays_cam)
     z = hits["t_hit"]
     valid = np.isfinite(z)

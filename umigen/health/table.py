@@ -82,10 +82,10 @@ def fit_table(
     """The table fit of depth frames at ``t`` (F,) with their planes (None: no plane found), or None when
     fewer than ``MIN_FRAMES`` frames see the table inside the searched range."""
     inside = (t - search_s >= t_pose[0]) & (t + search_s <= t_pose[-1])
-    keep = [i for i, p in enumerate(planes) if p is not None and inside[i]]
-    if len(keep) < MIN_FRAMES:
+    seen = [(i, p) for i, p in enumerate(planes) if p is not None and inside[i]]
+    if len(seen) < MIN_FRAMES:
         return None
-    t_k, planes_k = t[keep], [planes[i] for i in keep]
+    t_k, planes_k = t[[i for i, _ in seen]], [p for _, p in seen]
     n0, _ = _planes_in_odom(t_k, planes_k, t_pose, T_odom_tracker, T_tracker_cam)
     same = _consistent(n0)
     if same.sum() < MIN_FRAMES:

@@ -25,18 +25,22 @@ class Backend(Protocol):
 
     def reset(self, seed: int) -> Any:
         """Get ready; returns the first observation (attributes as ``umigen.sim.SimObservation``)."""
+        ...
 
     def observe(self) -> Any: ...
 
     def T_base_ee(self) -> np.ndarray:
         """The measured TCP pose (4, 4)."""
+        ...
 
     def send(self, T_base_ee: np.ndarray, gripper: float) -> bool:
         """Move towards the target for one control period; returns whether the task is done (a real arm
         cannot tell: False)."""
+        ...
 
     def stop(self) -> None:
         """Stop the arm now."""
+        ...
 
     def close(self) -> None: ...
 

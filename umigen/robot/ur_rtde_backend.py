@@ -115,6 +115,7 @@ class URBackend:
         if not accepted:
             raise ConnectionLostError("the arm refused servoL (protective stop, or the program stopped)")
         if self.gripper is not None:
+            assert self.io is not None, "the IO interface is opened with a gripper"
             closed = self.gripper.closes(gripper)
             self.io.setStandardDigitalOut(self.gripper.pin, closed)
             self.width_m = CLOSED_WIDTH_M if closed else OPEN_WIDTH_M

@@ -41,8 +41,8 @@ class WristCamera:
     def __init__(self, source: DeviceSource, calibration: Calibration, options: IngestOptions) -> None:
         self.streams = find_streams(source.sensors())
         self.source = source
-        color = self.streams.color
-        self.aligned = color is not None and aligned(self.streams.depth[1], color[1])
+        color = self.streams.color  # used only when aligned to depth
+        self.color = color if color is not None and aligned(self.streams.depth[1], color[1]) else None
         self.intrinsics = pinhole_intrinsics(DEVICES, self.streams.depth[1])
         self.depth_scale = float(self.streams.depth[0].as_depth_sensor().get_depth_scale())
         self.T_ee_cam = compose(
@@ -68,7 +68,7 @@ class WristCamera:
             self._fresh.set()
 
     def start(self) -> None:
-        pairs = [self.streams.depth] + ([self.streams.color] if self.aligned else [])
+        pairs = [self.streams.depth] + ([self.color] if self.color is not None else [])
         with self.source.starting():
             for sensor, profile in pairs:
                 sensor.open(profile)

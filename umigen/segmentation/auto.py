@@ -73,6 +73,7 @@ def scene_before(ep: Episode, ee_xyz: np.ndarray, frames: int) -> np.ndarray:
     ``SCENE_MIN_VIEWS`` of those frames (the gripper's own points move with it, so theirs are not)."""
     use = np.unique(np.linspace(0, frames - 1, min(frames, SCENE_FRAMES)).round().astype(np.int64))
     xyz = ep.point_cloud[use, :, :3].astype(np.float64)
+    assert ep.point_count is not None, "Episode fills point_count on construction"
     valid = np.arange(ep.num_points)[None, :] < ep.point_count[use, None]
     keep = valid & (np.linalg.norm(xyz - ee_xyz[use, None], axis=-1) >= FINGER_RADIUS_M)
     frame = np.broadcast_to(np.arange(len(use))[:, None], keep.shape)[keep]
@@ -116,14 +117,16 @@ def detect_objects(
         )
     out = [_label("object", "manipulated", points[clusters[grasped]], height[clusters[grasped]])]
     if open_ is not None and len(clusters) > 1:
-        dist = [np.linalg.norm(points[c].mean(0)[:2] - ee_xyz[open_, :2]) for c in clusters]
+        dist = [float(np.linalg.norm(points[c].mean(0)[:2] - ee_xyz[open_, :2])) for c in clusters]
         dist[grasped] = np.inf
         target = int(np.argmin(dist))
         out.append(_label("target", "target", points[clusters[target]], height[clusters[target]]))
     return out
 
 
-def _label(name: str, role: str, pts: np.ndarray, height: np.ndarray) -> ObjectLabel:
+def _label(
+    name: str, role: Literal["manipulated", "target"], pts: np.ndarray, height: np.ndarray
+) -> ObjectLabel:
     lo, hi = pts.min(0) - BOX_MARGIN_M, pts.max(0) + BOX_MARGIN_M
     lo[2] = pts[:, 2].min() - (height.min() - ABOVE_PLANE_M * 0.5)
     return ObjectLabel(name=name, role=role, box=Box(min=tuple(lo), max=tuple(hi)))

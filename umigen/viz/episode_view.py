@@ -14,16 +14,20 @@ from umigen.viz.palette import segment_colours
 
 def frustum(ep: Episode, t: int, T_base_cam: np.ndarray | None = None) -> np.ndarray | None:
     """The camera's view pyramid at frame ``t`` (from ``T_base_cam`` or the episode's ``cam_pose``)."""
-    if ep.meta.intrinsics is None or (T_base_cam is None and ep.cam_pose is None):
+    if ep.meta.intrinsics is None:
         return None
-    pose = T_base_cam if T_base_cam is not None else pose7_to_matrix(ep.cam_pose[t].astype(np.float64))
-    return frustum_edges(pose, ep.meta.intrinsics)
+    if T_base_cam is not None:
+        return frustum_edges(T_base_cam, ep.meta.intrinsics)
+    if ep.cam_pose is not None:
+        return frustum_edges(pose7_to_matrix(ep.cam_pose[t].astype(np.float64)), ep.meta.intrinsics)
+    return None
 
 
 def episode_frame(
     ep: Episode, t: int, labels: np.ndarray | None = None, boxes: tuple[Box3, ...] = (), title: str = ""
 ) -> FrameLayers:
     """Frame ``t``'s real points, by segment when ``labels`` (T, N) are given, else by their colour."""
+    assert ep.point_count is not None, "Episode fills point_count on construction"
     m = int(ep.point_count[t])
     xyz = ep.point_cloud[t, :m, :3]
     if labels is not None:

@@ -42,8 +42,8 @@ def object_boxes(
         lo, hi = np.asarray(obj.box.min), np.asarray(obj.box.max)
         T = np.eye(4)
         if offsets and obj.name in offsets:
-            off = list(offsets[obj.name]) + [0.0] * (4 - len(offsets[obj.name]))
-            T = object_motion(tuple(off), (lo + hi) / 2)
+            dx, dy, dz, yaw = [*offsets[obj.name], 0.0, 0.0, 0.0, 0.0][:4]
+            T = object_motion((dx, dy, dz, yaw), (lo + hi) / 2)
         out.append(Box3(lo, hi, object_colour(k), T))
     return tuple(out)
 
@@ -73,6 +73,7 @@ def variant_points(
     if variant is None:
         raise KeyError(f"the spec has no placement {placement_id} perturbation {perturbation_id}")
     src = job.sources[source_index].episode
+    assert src.point_count is not None, "Episode fills point_count on construction"
     vao = job.spec.vao
     unsampled = dataclasses.replace(
         job,

@@ -55,11 +55,11 @@ def grid_panel(
     for axis in (0, 1):
         for value in np.arange(np.ceil(lo[axis] / step) * step, hi[axis], step):
             if axis == 0:
-                x, _ = to_px(np.array(value), np.array(lo[1]))
+                x = float(to_px(np.array(value), np.array(lo[1]))[0])
                 draw.line([(x, margin), (x, height - margin)], fill=GRID_COLOUR)
                 draw.text((x - 14, height - margin + 4), f"{value:+.2f}", fill=INK, font=small)
             else:
-                _, y = to_px(np.array(lo[0]), np.array(value))
+                y = float(to_px(np.array(lo[0]), np.array(value))[1])
                 draw.line([(margin, y), (width - margin, y)], fill=GRID_COLOUR)
                 draw.text((2, y - 6), f"{value:+.2f}", fill=INK, font=small)
     depth = xyz[:, 2] if which == "top" else -xyz[:, 1]

@@ -13,7 +13,7 @@ TIMELINE_PX = 56
 TITLE_PX = 22
 
 
-def font(size: int = 14) -> ImageFont.ImageFont:
+def font(size: int = 14) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
     return ImageFont.load_default(size=size)
 
 

@@ -43,7 +43,7 @@ def _write_mp4(path: Path, frames: Sequence[Image.Image], fps: float) -> None:
             "MP4 needs OpenCV (pip install 'umigen[viz]'); .gif needs nothing more",
         ) from None
     w, h = frames[0].size
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w - w % 2, h - h % 2))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), fps, (w - w % 2, h - h % 2))
     try:
         for frame in frames:
             rgb = np.asarray(frame.convert("RGB"))[: h - h % 2, : w - w % 2]
