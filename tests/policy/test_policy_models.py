@@ -64,6 +64,15 @@ def test_small_input_convolutions_match_torch(
     assert up(y).shape == (batch, 16, 8)
 
 
+@pytest.mark.parametrize("pad", ["same", "valid"])
+def test_a_convolution_padded_by_name_is_torch_s(pad: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(conv, "SMALL_ROWS", 10**9)
+    fast, ref = conv.Conv1d(12, 16, 3, padding=pad), torch.nn.Conv1d(12, 16, 3, padding=pad)
+    ref.load_state_dict(fast.state_dict())
+    x = torch.randn(2, 12, 8)
+    torch.testing.assert_close(fast(x), ref(x))
+
+
 def test_unet_shapes_and_cached_film_match_the_plain_forward() -> None:
     unet = ConditionalUnet1D(10, 40, (16, 32, 64), kernel_size=5, n_groups=8, step_embed_dim=16).eval()
     x, cond = torch.randn(3, 16, 10), torch.randn(3, 40)
@@ -160,6 +169,13 @@ def test_published_presets_keep_the_papers_hyperparameters() -> None:
     assert (dp3.kernel_size, dp3.n_groups, dp3.encoder_output_dim, dp3.num_inference_steps) == (5, 8, 64, 10)
     assert (idp3.down_dims, idp3.n_action_steps, idp3.shape_meta.num_points) == ((256, 512, 1024), 15, 4096)
     assert idp3.points.frame == "cam" and idp3.depth_range_m is not None and idp3.voxel_m > 0
+
+
+def test_the_package_exports_each_lazily_imported_name() -> None:
+    import umigen.policy
+
+    assert umigen.policy.__all__ == sorted(umigen.policy._EXPORTS)
+    assert all(callable(getattr(umigen.policy, name)) for name in umigen.policy.__all__)
 
 
 def test_importing_the_package_loads_no_heavy_dependency() -> None:

@@ -103,7 +103,6 @@ def dense_clouds(episode: Episode) -> np.ndarray:
     repeating its real points in order: DP3's layout has no per-frame count, so padding written as
     is would read back as real points at the origin."""
     cloud, counts = episode.point_cloud, episode.point_count
-    assert counts is not None, "Episode fills point_count on construction"
     if np.all(counts == cloud.shape[1]):
         return cloud
     if np.any(counts == 0):

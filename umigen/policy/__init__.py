@@ -18,7 +18,14 @@ UNet, normaliser, EMA and preprocessing; ``constants`` the names.
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # what __getattr__ gives, for type checkers (importing these here would load torch)
+    from umigen.policy.checkpoint import export_pretrained, load_policy
+    from umigen.policy.evaluation import evaluate
+    from umigen.policy.factory import make_config, make_policy
+    from umigen.policy.runtime import reexec_with_malloc_tuning
+    from umigen.policy.training import train
 
 _EXPORTS = {
     "make_config": "umigen.policy.factory",
@@ -30,7 +37,15 @@ _EXPORTS = {
     "reexec_with_malloc_tuning": "umigen.policy.runtime",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = [  # _EXPORTS' names
+    "evaluate",
+    "export_pretrained",
+    "load_policy",
+    "make_config",
+    "make_policy",
+    "reexec_with_malloc_tuning",
+    "train",
+]
 
 
 def __getattr__(name: str) -> Any:

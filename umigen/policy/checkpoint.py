@@ -148,7 +148,7 @@ def save_checkpoint(
     out_dir: Path,
     step: int,
     policy: Diffusion3DPolicy,
-    ema: EMA,
+    ema: EMA[Diffusion3DPolicy],
     optimizer: torch.optim.Optimizer,
     train_config: TrainConfig,
     wall_s: float,
@@ -221,7 +221,7 @@ def last_checkpoint(out_dir: Path) -> Path | None:
 
 
 def load_training_state(
-    checkpoint: Path, policy: Diffusion3DPolicy, ema: EMA, optimizer: torch.optim.Optimizer
+    checkpoint: Path, policy: Diffusion3DPolicy, ema: EMA[Diffusion3DPolicy], optimizer: torch.optim.Optimizer
 ) -> int:
     """Restore weights, EMA and optimizer from ``checkpoint``; returns the step it was saved after."""
     state_dir = checkpoint / TRAINING_STATE_DIR

@@ -80,6 +80,8 @@ def _list_column(table: pa.Table, name: str, path: str) -> np.ndarray:
     col = table.column(name).combine_chunks()
     if col.null_count:
         raise InputError(path, name, f"{col.null_count} rows are null")
+    if not isinstance(col, pa.ListArray | pa.LargeListArray | pa.FixedSizeListArray):
+        raise InputError(path, name, f"holds {col.type}, expected lists of numbers")
     lengths = np.unique(col.value_lengths().to_numpy())
     if len(lengths) != 1:
         raise InputError(path, name, f"rows have different lengths {lengths.tolist()}")
@@ -93,11 +95,12 @@ def _clouds(table: pa.Table, name: str, path: str) -> tuple[np.ndarray, np.ndarr
     if col.null_count:
         raise InputError(path, name, f"{col.null_count} of the selected rows are null")
     clouds = cloud_column.read(table, name)
+    assert clouds is not None, "cloud_column.read gives None only when every row is null"
     count_name = COUNT_COLUMNS.get(name)
     if count_name not in table.column_names:
         return clouds, None
     counts = table.column(count_name).combine_chunks()
-    if pa.types.is_fixed_size_list(counts.type):  # an extras column: one value per frame
+    if isinstance(counts, pa.FixedSizeListArray):  # an extras column: one value per frame
         counts = counts.flatten()
     return clouds, counts.to_numpy()
 
@@ -183,8 +186,8 @@ class TrainingData:
     def _take(self, rows: np.ndarray, columns: list[str]) -> pa.Table:
         """Rows (any order) of ``columns``; read in ascending order, returned in the order asked."""
         order = np.argsort(rows, kind="stable")
-        table = self.ds.take(rows[order], columns=columns)
-        return table.take(pa.array(np.argsort(order)))
+        table = self.ds.take(rows[order].tolist(), columns=columns)
+        return table.take(pa.array(np.argsort(order), pa.int64()))
 
     def _process(self, table: pa.Table) -> tuple[np.ndarray, np.ndarray | None]:
         """Rows of the cloud columns → the processor's inputs (K, N, C), or, when its sampling is
@@ -200,7 +203,8 @@ class TrainingData:
             for lo in range(0, len(self.index.rows), READ_CHUNK_ROWS)
         ]
         points = np.concatenate([p for p, _ in parts])
-        return points, None if parts[0][1] is None else np.concatenate([k for _, k in parts])
+        kept = [k for _, k in parts if k is not None]  # every part has its counts, or none has
+        return points, np.concatenate(kept) if kept else None
 
     def clouds(self, positions: np.ndarray, step: int = 0) -> np.ndarray:
         """Processed clouds (K, N, C) of frame positions (K,) for training step ``step``."""

@@ -45,7 +45,8 @@ class ObservationWindow:
         self.attribute, self.count_attribute = SIM_CLOUDS[(config.points.camera, config.points.frame)]
         self.processor = processor
         self.rng = np.random.default_rng(0)
-        self.frames: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=config.n_obs_steps)
+        self.n_obs_steps = config.n_obs_steps
+        self.frames: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=self.n_obs_steps)
 
     def _frame(self, obs: Any) -> tuple[np.ndarray, np.ndarray]:
         count = getattr(obs, self.count_attribute, None)
@@ -56,7 +57,7 @@ class ObservationWindow:
         """Start a trial at ``obs``; ``seed`` seeds the processor's random point draws."""
         self.rng = np.random.default_rng(seed)
         frame = self._frame(obs)
-        self.frames.extend([frame] * self.frames.maxlen)
+        self.frames.extend([frame] * self.n_obs_steps)
 
     def push(self, obs: Any) -> None:
         self.frames.append(self._frame(obs))

@@ -83,11 +83,14 @@ def to_device(batch: dict, device: str) -> dict:
 def prefetched(make: Callable[[int], dict], steps: range) -> Iterator[dict]:
     """``make(step)`` for every step in order, each built in a background thread while the previous
     step trains (Lance reads and numpy release the GIL), so loading overlaps compute."""
+    if not steps:
+        return
     with ThreadPoolExecutor(max_workers=1) as pool:
-        pending = pool.submit(make, steps[0]) if len(steps) else None
+        pending = pool.submit(make, steps[0])
         for step in steps:
             batch = pending.result()
-            pending = pool.submit(make, step + 1) if step + 1 < steps.stop else None
+            if step + 1 < steps.stop:
+                pending = pool.submit(make, step + 1)
             yield batch
 
 

@@ -73,7 +73,6 @@ def scene_before(ep: Episode, ee_xyz: np.ndarray, frames: int) -> np.ndarray:
     ``SCENE_MIN_VIEWS`` of those frames (the gripper's own points move with it, so theirs are not)."""
     use = np.unique(np.linspace(0, frames - 1, min(frames, SCENE_FRAMES)).round().astype(np.int64))
     xyz = ep.point_cloud[use, :, :3].astype(np.float64)
-    assert ep.point_count is not None, "Episode fills point_count on construction"
     valid = np.arange(ep.num_points)[None, :] < ep.point_count[use, None]
     keep = valid & (np.linalg.norm(xyz - ee_xyz[use, None], axis=-1) >= FINGER_RADIUS_M)
     frame = np.broadcast_to(np.arange(len(use))[:, None], keep.shape)[keep]

@@ -27,7 +27,6 @@ def episode_frame(
     ep: Episode, t: int, labels: np.ndarray | None = None, boxes: tuple[Box3, ...] = (), title: str = ""
 ) -> FrameLayers:
     """Frame ``t``'s real points, by segment when ``labels`` (T, N) are given, else by their colour."""
-    assert ep.point_count is not None, "Episode fills point_count on construction"
     m = int(ep.point_count[t])
     xyz = ep.point_cloud[t, :m, :3]
     if labels is not None:

@@ -73,7 +73,6 @@ def variant_points(
     if variant is None:
         raise KeyError(f"the spec has no placement {placement_id} perturbation {perturbation_id}")
     src = job.sources[source_index].episode
-    assert src.point_count is not None, "Episode fills point_count on construction"
     vao = job.spec.vao
     unsampled = dataclasses.replace(
         job,

@@ -16,9 +16,12 @@ SMALL_ROWS = 128
 
 
 class Conv1d(nn.Conv1d):
-    """``nn.Conv1d`` (groups 1, dilation 1, zero padding); im2col + ``linear`` on small inputs."""
+    """``nn.Conv1d`` (groups 1, dilation 1, zero padding given in samples); im2col + ``linear`` on small
+    inputs."""
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if isinstance(self.padding, str):  # "same" or "valid"
+            return super().forward(x)
         (k,), (s,), (p,) = self.kernel_size, self.stride, self.padding
         b, _, t = x.shape
         t_out = (t + 2 * p - k) // s + 1
@@ -37,6 +40,7 @@ class ConvTranspose1d(nn.ConvTranspose1d):
     followed by an overlap-add (``fold``)."""
 
     def forward(self, x: torch.Tensor, output_size: list[int] | None = None) -> torch.Tensor:
+        assert not isinstance(self.padding, str), "nn.ConvTranspose1d keeps its padding as numbers"
         (k,), (s,), (p,) = self.kernel_size, self.stride, self.padding
         b, c_in, t = x.shape
         ordinary = output_size is not None or self.output_padding != (0,) or self.dilation != (1,)

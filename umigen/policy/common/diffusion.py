@@ -24,7 +24,7 @@ import warnings
 from collections.abc import Callable, Sequence
 
 import torch
-from diffusers import DDIMScheduler
+from diffusers.schedulers.scheduling_ddim import DDIMScheduler
 from torch import nn
 
 from schemas.policy import DiffusionPolicyConfig
@@ -103,10 +103,12 @@ class Diffusion3DPolicy(nn.Module):
         cond = self.encode_obs(batch[OBS])
         dev = actions.device
         noise = torch.randn(actions.shape, generator=generator, dtype=actions.dtype, device=dev)
-        steps = self.scheduler.config.num_train_timesteps
+        steps = self.config.scheduler.num_train_timesteps  # the scheduler's own (it is built from it)
         t = torch.randint(0, steps, (actions.shape[0],), generator=generator, device=dev)
-        pred = self.unet(self.scheduler.add_noise(actions, noise, t), t, cond)
-        target = actions if self.scheduler.config.prediction_type == "sample" else noise
+        # diffusers annotates timesteps as IntTensor (int32); it takes any integer tensor (randint's int64)
+        noisy = self.scheduler.add_noise(actions, noise, t)  # pyright: ignore[reportArgumentType]
+        pred = self.unet(noisy, t, cond)
+        target = actions if self.config.scheduler.prediction_type == "sample" else noise
         return nn.functional.mse_loss(pred, target)
 
     @torch.inference_mode()
@@ -123,7 +125,7 @@ class Diffusion3DPolicy(nn.Module):
         denoise = self._denoiser(x, [f[0] for f in films])
         for k, t in enumerate(timesteps):
             out = denoise(x, [f[k] for f in films])
-            x = self.scheduler.step(out, t, x).prev_sample
+            x = self.scheduler.step(out, int(t), x, return_dict=False)[0]  # (prev_sample, pred_original)
         return self.normalizer.unnormalize(ACTION, x)
 
     def _denoiser(
@@ -136,10 +138,13 @@ class Diffusion3DPolicy(nn.Module):
         traced = self._traced
         if key not in traced:
             with warnings.catch_warnings():
-                warnings.simplefilter("ignore", torch.jit.TracerWarning)  # shape tests, fixed per key
+                # shape tests, fixed per key (TracerWarning is public API; torch re-exports it implicitly)
+                warnings.simplefilter("ignore", torch.jit.TracerWarning)  # pyright: ignore[reportPrivateImportUsage]
                 warnings.simplefilter("ignore", DeprecationWarning)  # torch 2.13 deprecates jit.trace
                 try:
-                    traced[key] = torch.jit.trace(_Denoise(self.unet), (sample, films), check_trace=False)
+                    module = torch.jit.trace(_Denoise(self.unet), (sample, films), check_trace=False)
+                    assert isinstance(module, torch.jit.ScriptModule), "a traced nn.Module is a ScriptModule"
+                    traced[key] = module
                 except (AttributeError, RuntimeError) as err:  # a torch without (working) tracing
                     log.warning("denoising runs eagerly (slower per step): tracing failed: %s", err)
                     traced[key] = self.unet.denoise

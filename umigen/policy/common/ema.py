@@ -12,21 +12,24 @@ its tensors, so the lists stay valid.
 from __future__ import annotations
 
 import copy
+from typing import Generic, TypeVar
 
 import torch
 from torch import nn
 
 from schemas.policy import EMAConfig
 
+ModuleT = TypeVar("ModuleT", bound=nn.Module)
 
-class EMA:
+
+class EMA(Generic[ModuleT]):
     """The averaged copy ``model`` of ``source``, the module being trained; ``step`` counts updates."""
 
-    def __init__(self, source: nn.Module, config: EMAConfig) -> None:
+    def __init__(self, source: ModuleT, config: EMAConfig) -> None:
         self.config = config
         self.model = copy.deepcopy(source).eval().requires_grad_(False)
         self.step = 0
-        self._params = list(self.model.parameters())
+        self._params: list[torch.Tensor] = list(self.model.parameters())
         self._source_params = [p.detach() for p in source.parameters()]
         self._buffers = list(self.model.buffers())
         self._source_buffers = list(source.buffers())
@@ -39,7 +42,8 @@ class EMA:
     @torch.no_grad()
     def update(self) -> None:
         """One step towards the source: ``ema = decay * ema + (1 - decay) * source``."""
-        torch._foreach_lerp_(self._params, self._source_params, 1.0 - self.decay())
+        # torch's fused list ops (what its optimisers use) have no public name
+        torch._foreach_lerp_(self._params, self._source_params, 1.0 - self.decay())  # pyright: ignore[reportPrivateImportUsage]
         if self._buffers:
-            torch._foreach_copy_(self._buffers, self._source_buffers)
+            torch._foreach_copy_(self._buffers, self._source_buffers)  # pyright: ignore[reportPrivateImportUsage]
         self.step += 1

@@ -16,6 +16,9 @@ RANGE_EPS = 1e-4
 
 
 class _Affine(nn.Module):
+    scale: torch.Tensor  # buffers (dim,): normalised = x * scale + offset
+    offset: torch.Tensor
+
     def __init__(self, dim: int) -> None:
         super().__init__()
         self.register_buffer("scale", torch.ones(dim))
@@ -35,7 +38,7 @@ class Normalizer(nn.Module):
         if missing:
             raise ValueError(f"normaliser limits missing for {sorted(missing)}")
         for name, (lo, hi) in limits.items():
-            field = self.fields[name]
+            field = self._field(name)
             lo_t = torch.as_tensor(np.asarray(lo), dtype=torch.float32)
             span = torch.as_tensor(np.asarray(hi), dtype=torch.float32) - lo_t
             if lo_t.shape != field.scale.shape:
@@ -51,15 +54,20 @@ class Normalizer(nn.Module):
     def has(self, name: str) -> bool:
         return name in self.fields
 
-    def normalize(self, name: str, x: torch.Tensor) -> torch.Tensor:
+    def _field(self, name: str) -> _Affine:
         field = self.fields[name]
+        assert isinstance(field, _Affine), "Normalizer.fields holds _Affine modules only"
+        return field
+
+    def normalize(self, name: str, x: torch.Tensor) -> torch.Tensor:
+        field = self._field(name)
         d = field.scale.shape[0]
         if x.shape[-1] == d:
             return x * field.scale + field.offset
         return torch.cat([x[..., :d] * field.scale + field.offset, x[..., d:]], dim=-1)
 
     def unnormalize(self, name: str, x: torch.Tensor) -> torch.Tensor:
-        field = self.fields[name]
+        field = self._field(name)
         d = field.scale.shape[0]
         if x.shape[-1] == d:
             return (x - field.offset) / field.scale

@@ -25,6 +25,8 @@ from umigen.policy.common.conv import Conv1d, ConvTranspose1d
 class SinusoidalPosEmb(nn.Module):
     """(B,) timesteps to (B, dim) sin/cos features."""
 
+    freqs: torch.Tensor  # buffer (dim // 2,)
+
     def __init__(self, dim: int) -> None:
         super().__init__()
         half = dim // 2
@@ -96,16 +98,22 @@ class ConditionalUnet1D(nn.Module):
         def block(c_in: int, c_out: int) -> FiLMResBlock:
             return FiLMResBlock(c_in, c_out, cond_dim, kernel_size, n_groups)
 
+        # each stage (two residual blocks, then the resampling) in a ModuleList, which holds the weights,
+        # and as a typed triple in down_stages / up_stages, which ``denoise`` runs
         self.down = nn.ModuleList()
+        self.down_stages: list[tuple[FiLMResBlock, FiLMResBlock, nn.Module]] = []
         for i, (c_in, c_out) in enumerate(in_out):
             last = i == len(in_out) - 1
             sample = nn.Identity() if last else Conv1d(c_out, c_out, 3, 2, 1)
-            self.down.append(nn.ModuleList([block(c_in, c_out), block(c_out, c_out), sample]))
+            self.down_stages.append((block(c_in, c_out), block(c_out, c_out), sample))
+            self.down.append(nn.ModuleList(self.down_stages[-1]))
         self.mid = nn.ModuleList([block(dims[-1], dims[-1]), block(dims[-1], dims[-1])])
         self.up = nn.ModuleList()
+        self.up_stages: list[tuple[FiLMResBlock, FiLMResBlock, nn.Module]] = []
         for c_in, c_out in reversed(in_out[1:]):
             up = ConvTranspose1d(c_in, c_in, 4, 2, 1)
-            self.up.append(nn.ModuleList([block(c_out * 2, c_in), block(c_in, c_in), up]))
+            self.up_stages.append((block(c_out * 2, c_in), block(c_in, c_in), up))
+            self.up.append(nn.ModuleList(self.up_stages[-1]))
         self.final = nn.Sequential(
             Conv1dBlock(down_dims[0], down_dims[0], kernel_size, n_groups),
             Conv1d(down_dims[0], action_dim, 1),
@@ -124,13 +132,13 @@ class ConditionalUnet1D(nn.Module):
         params = iter(films)
         x = sample.transpose(1, 2)
         skips = []
-        for res1, res2, down in self.down:
+        for res1, res2, down in self.down_stages:
             x = res2(res1(x, next(params)), next(params))
             skips.append(x)
             x = down(x)
         for res in self.mid:
             x = res(x, next(params))
-        for res1, res2, up in self.up:
+        for res1, res2, up in self.up_stages:
             x = torch.cat((x, skips.pop()), dim=1)
             x = up(res2(res1(x, next(params)), next(params)))
         return self.final(x).transpose(1, 2)
