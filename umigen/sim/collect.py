@@ -47,7 +47,7 @@ class _Recorder:
 
     frames: dict[str, list[np.ndarray]] = field(default_factory=dict)
 
-    def add(self, **arrays: np.ndarray) -> None:
+    def add(self, **arrays: np.ndarray | np.generic | None) -> None:
         for key, value in arrays.items():
             self.frames.setdefault(key, []).append(np.asarray(value))
 
@@ -55,20 +55,20 @@ class _Recorder:
         return np.stack(self.frames[key]).astype(dtype)
 
 
-def expert_rollout(env: SimEnv | PlacedEnv, seed: int, record: bool = False) -> tuple[bool, _Recorder | None]:
+def expert_rollout(env: SimEnv | PlacedEnv, seed: int, record: bool = False) -> tuple[bool, _Recorder]:
     """Run the task's expert for one episode reset with ``seed``; success = the task held at some step.
 
     With ``record`` the observations (the env's views must include "wrist" and "front"), actions and
-    privileged state of every frame are kept.
+    privileged state of every frame are kept in the recorder (else it stays empty).
     """
     obs = env.reset(seed=seed)
     expert = make_expert(env.task, env.robot)
-    recorder = _Recorder() if record else None
+    recorder = _Recorder()
     success, tail = False, 0
     for _ in range(env.horizon):
         state = env.privileged()
         action = expert.act(state)
-        if recorder is not None:
+        if record:
             _record(recorder, env, obs, action, state.objects)
         obs, solved = env.step(action)
         success |= solved
@@ -78,7 +78,9 @@ def expert_rollout(env: SimEnv | PlacedEnv, seed: int, record: bool = False) -> 
     return success, recorder
 
 
-def _record(rec: _Recorder, env: SimEnv, obs: SimObservation, action: np.ndarray, objects: dict) -> None:
+def _record(
+    rec: _Recorder, env: SimEnv | PlacedEnv, obs: SimObservation, action: np.ndarray, objects: dict
+) -> None:
     rec.add(
         point_cloud=obs.wrist_cloud,
         point_cloud_cam=obs.wrist_cloud_cam,

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
@@ -31,7 +32,13 @@ class CabinetObject(MujocoXMLObject):
             path = Path(tmp) / "cabinet.xml"
             path.write_text(cabinet_xml())
             super().__init__(
-                str(path), name=name, joints=None, obj_type="all", duplicate_collision_geoms=True
+                # joints=None: no free joint, the cabinet stands fixed (robosuite's untyped source
+                # lets pyright infer str from the default)
+                str(path),
+                name=name,
+                joints=None,  # pyright: ignore[reportArgumentType]
+                obj_type="all",
+                duplicate_collision_geoms=True,
             )
         self.slide_joint = self.naming_prefix + "slide"
         self.drawer_body = self.naming_prefix + "drawer"
@@ -39,6 +46,8 @@ class CabinetObject(MujocoXMLObject):
 
 class CloseDrawer(ManipulationEnv):
     """Push an open drawer shut. Accepts robosuite's usual ``ManipulationEnv`` keyword arguments."""
+
+    sim: Any  # robosuite's MjSim: its model and data reach MuJoCo's through a metaclass pyright cannot follow
 
     def __init__(self, robots, use_object_obs: bool = False, **kwargs) -> None:
         self.use_object_obs = use_object_obs  # accepted like robosuite's tasks; no object observables here
@@ -87,11 +96,13 @@ class CloseDrawer(ManipulationEnv):
         super()._reset_internal()
         if self.deterministic_reset:
             return
-        pos, quat, _ = self.placement_initializer.sample()[self.cabinet.name]
+        sampler = self.placement_initializer
+        assert sampler is not None, "_load_model makes the sampler"
+        pos, quat, _ = sampler.sample()[self.cabinet.name]
         self.sim.model.body_pos[self.cabinet_body_id] = pos
         self.sim.model.body_quat[self.cabinet_body_id] = quat
         # the placement's generator, not the env's: the opening is part of the scene, not of the arm
-        self.sim.data.qpos[self.slide_qpos_addr] = self.placement_initializer.rng.uniform(*OPEN_RANGE_M)
+        self.sim.data.qpos[self.slide_qpos_addr] = sampler.rng.uniform(*OPEN_RANGE_M)
 
     def drawer_opening(self) -> float:
         """The slide joint's position: metres the drawer stands open."""

@@ -23,7 +23,7 @@ def symmetric_nn_distance(a: np.ndarray, b: np.ndarray) -> float:
         return float("nan")
     d_ab, _ = cKDTree(b).query(a)
     d_ba, _ = cKDTree(a).query(b)
-    return 0.5 * (float(d_ab.mean()) + float(d_ba.mean()))
+    return 0.5 * (float(np.mean(d_ab)) + float(np.mean(d_ba)))
 
 
 def unseen_share(

@@ -15,7 +15,7 @@ range and the function below that annotates its episodes.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -36,6 +36,7 @@ REPLAY_EXTRAS = ("object_poses", "joint_pos")
 LIFT_APPROACH_M = 0.08
 CAN_APPROACH_M = 0.11  # the can expert waits 10 cm above the can before descending
 CARRY_BAND_M = 0.02  # within this of CARRY_Z the end-effector is carrying
+T = TypeVar("T")
 
 
 def random_placements(task: str, n: int, seed: int = 0) -> list[dict[str, list[float]]]:
@@ -68,8 +69,11 @@ def generation_spec(
         "points": episode.num_points,
         "vao": {
             "enabled": options is not None,
-            "intrinsics": episode.meta.intrinsics.model_dump(),
-            "camera": {"mount": "wrist", "T_ee_cam": episode.meta.T_ee_cam.matrix},
+            "intrinsics": _stored(episode, "intrinsics", episode.meta.intrinsics).model_dump(),
+            "camera": {
+                "mount": "wrist",
+                "T_ee_cam": _stored(episode, "T_ee_cam", episode.meta.T_ee_cam).matrix,
+            },
             "depth_range_m": list(DEPTH_RANGE_M),  # the range replays are scored with
             **(options or {}),
         },
@@ -84,7 +88,7 @@ def vao_variant(episode: Episode) -> str:
 def lift_parts(episode: Episode) -> tuple[list[dict], list[dict]]:
     """Lift's objects and stages: approach, then a skill on the cube."""
     cube = episode.extras["object_poses"][0, 0, :3]
-    close, _ = gripper_events(episode.gripper)
+    close, _ = gripper_events(_stored(episode, "gripper", episode.gripper))
     # from below the table's crop: the cube settles ~1 cm after frame 0, and its sides must stay inside
     box = _box(cube, (-0.035, -0.035, -0.04), (0.035, 0.035, 0.04))
     stages = [
@@ -97,10 +101,10 @@ def lift_parts(episode: Episode) -> tuple[list[dict], list[dict]]:
 def can_parts(episode: Episode) -> tuple[list[dict], list[dict]]:
     """PickPlaceCan's objects and stages: approach, skill on the can, carry, skill on the bin."""
     can, bin_ = episode.extras["object_poses"][0, 0, :3], episode.extras["object_poses"][0, 1, :3]
-    close, release = gripper_events(episode.gripper)
+    close, release = gripper_events(_stored(episode, "gripper", episode.gripper))
     if release is None:
         raise ValueError(f"episode {episode.meta.episode_id}: the gripper never reopens")
-    z = episode.ee_pose[:, 2]
+    z = _stored(episode, "ee_pose", episode.ee_pose)[:, 2]
     lifted = close + int(np.flatnonzero(z[close:] >= CARRY_Z - CARRY_BAND_M)[0])
     lowering = int(np.flatnonzero(z[:release] >= CARRY_Z - CARRY_BAND_M)[-1]) + 1
     objects = [
@@ -129,4 +133,12 @@ def _box(centre: np.ndarray, lo: tuple[float, ...], hi: tuple[float, ...]) -> li
 
 def _approach_start(episode: Episode, xyz: np.ndarray, before: int, radius: float) -> int:
     """The first frame of the end-effector's last stretch within ``radius`` of ``xyz`` up to ``before``."""
-    return approach_start(np.linalg.norm(episode.ee_pose[:, :3] - xyz, axis=1), before, radius)
+    ee_xyz = _stored(episode, "ee_pose", episode.ee_pose)[:, :3]
+    return approach_start(np.linalg.norm(ee_xyz - xyz, axis=1), before, radius)
+
+
+def _stored(episode: Episode, field: str, value: T | None) -> T:
+    """``value``, the episode's ``field``: every sim-collected episode stores it; one without is refused."""
+    if value is None:
+        raise ValueError(f"episode {episode.meta.episode_id}: no {field} (a sim-collected episode has one)")
+    return value

@@ -12,6 +12,8 @@ move with it.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from schemas.placement import Placement
@@ -76,5 +78,5 @@ class PlacedEnv:
         self.env.reset(seed)
         return place_at(self.env, placed_xy(self.placement, seed))
 
-    def __getattr__(self, name: str) -> object:
+    def __getattr__(self, name: str) -> Any:
         return getattr(self.env, name)  # everything else is the env's (step, privileged, frames, ...)

@@ -80,6 +80,7 @@ def replay_episode(
         if fidelity:
             generated = episode.point_cloud[t, : episode.point_count[t], :3]
             frame = env.frames["wrist"]
+            assert obs.wrist_cloud is not None, "the env renders the wrist view (checked above)"
             rendered = obs.wrist_cloud[: obs.wrist_count, :3]
             nn[t] = symmetric_nn_distance(generated, rendered)
             unseen[t] = unseen_share(
@@ -149,8 +150,8 @@ def replay_parallel(
     jobs = []
     for batch in batches:
         eps = [episodes[i] for i in batch]
-        needed = {e.meta.lineage.source_episode_id for e in eps} & sources.keys()
-        jobs.append((eps, {k: sources[k] for k in needed}))
+        needed = {e.meta.lineage.source_episode_id for e in eps}
+        jobs.append((eps, {k: source for k, source in sources.items() if k in needed}))
     outputs = run_jobs(functools.partial(replay_all, fidelity=fidelity), jobs, workers)
     placed: dict[int, ReplayResult] = {}
     for batch, out in zip(batches, outputs, strict=True):

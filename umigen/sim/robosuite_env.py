@@ -36,6 +36,8 @@ def controller_config(robot: str) -> dict[str, Any]:
     from robosuite.controllers import load_composite_controller_config
 
     config = load_composite_controller_config(controller="BASIC", robot=robot)
+    if config is None:
+        raise RuntimeError(f"robosuite has no BASIC controller for {robot}")
     arm = config["body_parts"]["right"]
     if arm["type"] != "OSC_POSE":
         raise RuntimeError(f"expected an OSC_POSE arm controller for {robot}, got {arm['type']}")

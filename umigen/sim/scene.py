@@ -65,7 +65,8 @@ def apply_placement(
             raise ValueError(f"placement of {name!r} must be [dx, dy, dz] or [dx, dy, dz, yaw], got {offset}")
         yaw = float(offset[3]) if len(offset) == 4 else 0.0
         # generation's object motion about the object's own vertical axis; parts riding on it follow
-        motion = object_motion((*map(float, offset[:3]), yaw), out[name][:3, 3])
+        dx, dy, dz = (float(v) for v in offset[:3])
+        motion = object_motion((dx, dy, dz, yaw), out[name][:3, 3])
         out[name] = motion @ out[name]
         for part in spec.objects:
             if part.kind == "slide" and part.parent == name:
@@ -102,6 +103,7 @@ def write_poses(env: Any, spec: TaskSpec, poses: dict[str, np.ndarray]) -> None:
             sim.data.set_joint_qpos(obj.joint, np.concatenate([pos, quat]))
             sim.data.set_joint_qvel(obj.joint, np.zeros(6))
         elif obj.kind == "slide":
+            assert obj.joint is not None, f"{spec.name}: the slide part {obj.name} names its joint"
             _set_slide(sim, obj.joint, poses[obj.name])
     sim.forward()
 

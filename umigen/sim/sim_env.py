@@ -112,7 +112,8 @@ class SimEnv:
         self.horizon = self.spec.horizon
         self.points, self.camera_size, self.views = points, camera_size, tuple(views)
         self._workspace = self.spec.workspace_array()
-        self._env = make_env(task, robot, seed=0, render=bool(self.views), buffer_px=camera_size)
+        # robosuite's environment (an untyped library: Any); None once closed
+        self._env: Any = make_env(task, robot, seed=0, render=bool(self.views), buffer_px=camera_size)
         self._fixed = FixedBodies(self._env, self.spec)
         robot_ = self._env.robots[0]
         self._eef_site = robot_.eef_site_id["right"]

@@ -122,14 +122,17 @@ class Expert:
         return pose_vector(self._command, self._grip)
 
     def _advance(self, state: PrivilegedState) -> None:
-        phase = self._phases[self._index]
+        phase, command = self._phases[self._index], self._command
+        assert command is not None, "act sets the command before the first advance"
         if self._age == 0:
-            self._target = self._command.copy() if phase.target is None else phase.target(state)
+            self._target = command.copy() if phase.target is None else phase.target(state)
+        target = self._target
+        assert target is not None, "a phase's target is set at its first step"
         self._grip = phase.grip
-        self._command = _step_towards(self._command, self._target, phase.speed, phase.turn)
+        self._command = _step_towards(command, target, phase.speed, phase.turn)
         self._age += 1
-        at_target = np.array_equal(self._command, self._target) and _close(
-            state.ee, self._target, phase.tol, phase.rot_tol
+        at_target = np.array_equal(self._command, target) and _close(
+            state.ee, target, phase.tol, phase.rot_tol
         )
         self._reached = self._reached + 1 if (at_target or phase.target is None) else 0
         if self._reached > phase.hold or self._age >= phase.timeout:

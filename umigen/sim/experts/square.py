@@ -71,6 +71,7 @@ class _Plan:
         """ee pose putting the held nut's centre over the peg at height ``nut_z`` at its final yaw;
         ``turning``: the nut still has the planned turn ahead (else it is already about square)."""
         nut, peg = state.objects["nut"], state.objects["peg"]
+        assert self.final_yaw is not None, "fixed at the handle, before the nut is carried"
         T_ee_nut = invert(state.ee) @ nut
         turn = nearest_yaw(self.final_yaw - yaw_of(nut), self.turn if turning else 0.0, 2 * np.pi)
         goal = rot_z(turn) @ nut
