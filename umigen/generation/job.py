@@ -8,8 +8,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -18,13 +16,14 @@ from pydantic import ValidationError
 from schemas.annotation import Annotation, AnnotationSet, Box
 from schemas.episode import Episode
 from schemas.errors import InputError
-from schemas.generation import GenerationSpec
+from schemas.generation import AnnotationSource, GenerationSpec
 from umigen.generation.annotate import annotation_from_spec
 from umigen.generation.plan import frame_steps, robot_motions, source_steps
 from umigen.generation.sources import ReadEpisodes, SourceEpisode, load_sources
 from umigen.generation.synthesize import generate_variants
 from umigen.generation.vao import View
 from umigen.generation.variants import Variant, expand_variants, object_motions, object_offsets
+from umigen.io.atomic import write_atomic
 from umigen.io.yaml_model import read_yaml_model
 from umigen.segmentation.auto import auto_annotation
 from umigen.segmentation.gripper import gripper_box_from_views
@@ -150,21 +149,29 @@ def _annotations(spec: GenerationSpec, sources: list[SourceEpisode], spec_path: 
     src = spec.annotation
     if src is None:
         return [annotation_from_spec(spec, i, len(sources), s, spec_path) for i, s in enumerate(sources)]
-    if src.auto:
-        out = []
-        for s in sources:
-            try:
-                out.append(
-                    auto_annotation(s.episode, threshold_m=src.threshold_m, closed_when=src.closed_when)
-                )
-            except ValueError as err:
-                raise InputError(
-                    spec_path, "annotation.auto", f"episode {s.episode.meta.episode_id}: {err}"
-                ) from None
-        return out
+    if src.file is None:  # auto: true (the spec gives exactly one of the two)
+        return _auto_annotations(src, sources, spec_path)
     path = Path(src.file) if Path(src.file).is_absolute() else spec_path.parent / src.file
+    return _saved_annotations(path, sources)
+
+
+def _auto_annotations(
+    src: AnnotationSource, sources: list[SourceEpisode], spec_path: Path
+) -> list[Annotation]:
+    out: list[Annotation] = []
+    for s in sources:
+        try:
+            out.append(auto_annotation(s.episode, threshold_m=src.threshold_m, closed_when=src.closed_when))
+        except ValueError as err:
+            raise InputError(
+                spec_path, "annotation.auto", f"episode {s.episode.meta.episode_id}: {err}"
+            ) from None
+    return out
+
+
+def _saved_annotations(path: Path, sources: list[SourceEpisode]) -> list[Annotation]:
     saved = read_annotations(path)
-    out = []
+    out: list[Annotation] = []
     for s in sources:
         ann = saved.for_episode(s.episode.meta.episode_id)
         if ann is None:
@@ -190,19 +197,8 @@ def read_annotations(path: Path) -> AnnotationSet:
 
 
 def write_annotations(path: Path, annotations: list[Annotation]) -> Path:
-    """Save annotations as the editable JSON artefact, atomically: a temporary file beside ``path``
-    replaces it once complete (removed if the write fails)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o644)
-        with os.fdopen(fd, "w") as f:
-            f.write(AnnotationSet(annotations=annotations).model_dump_json(indent=2))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Save annotations as the editable JSON artefact, whole (``write_atomic``)."""
+    return write_atomic(Path(path), AnnotationSet(annotations=annotations).model_dump_json(indent=2))
 
 
 def _check_generable(job: GenerationJob) -> None:
