@@ -46,9 +46,12 @@ def test_the_repository_passes(name):
     assert result.returncode == 0, f"{name} failed:\n{result.stdout}{result.stderr}"
 
 
-def test_every_file_pyright_leaves_out_exists():
-    ignored = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pyright"]["ignore"]
-    assert [f for f in ignored if not (ROOT / f).is_file()] == []
+def test_pyright_leaves_no_file_of_the_package_out():
+    tool = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]
+    config = tool["pyright"]
+    assert "ignore" not in config and "exclude" not in config
+    packages = {p.rstrip("*") for p in tool["setuptools"]["packages"]["find"]["include"]}
+    assert set(config["include"]) == packages
 
 
 def test_ruff_check_reports_an_unused_import(planted):

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import zarr
+import zarr.errors
 
 from schemas.episode import Episode, EpisodeMeta
 from schemas.errors import InputError
@@ -26,12 +27,13 @@ def _array(group: zarr.Group, key: str, path: Path) -> np.ndarray:
     before any of its data is read)."""
     try:
         array = group[key]
-        kind = np.dtype(array.dtype).kind
     except KeyError:
         raise InputError(path, key, "array missing") from None
-    except (ValueError, TypeError, AttributeError, zarr.errors.BaseZarrError) as err:
+    except (ValueError, TypeError, zarr.errors.BaseZarrError) as err:
         raise InputError(path, key, f"unreadable array ({err}): a DP3 zarr holds numbers only") from None
-    if kind not in "biuf":
+    if not isinstance(array, zarr.Array):
+        raise InputError(path, key, "a group, not an array: a DP3 zarr holds numbers only")
+    if np.dtype(array.dtype).kind not in "biuf":
         raise InputError(path, key, f"holds {array.dtype}: a DP3 zarr holds numbers only")
     return np.asarray(array[:])
 
@@ -162,6 +164,7 @@ def write_dp3_zarr(
 def umigen_attrs(path: Path | str) -> dict:
     """The ``umigen`` attributes an export wrote into a DP3 zarr's root group (empty if none)."""
     try:
-        return dict(zarr.open_group(str(path), mode="r").attrs.get("umigen", {}))
+        attrs = zarr.open_group(str(path), mode="r").attrs.get("umigen", {})
     except (FileNotFoundError, ValueError, zarr.errors.BaseZarrError):
         return {}
+    return dict(attrs) if isinstance(attrs, dict) else {}
