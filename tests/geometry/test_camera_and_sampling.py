@@ -66,7 +66,7 @@ def test_fps_of_fewer_points_than_asked_returns_them_all_in_order():
 
 
 @settings(max_examples=10, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(2, 1500))
+@given(st.integers(0, 2**32 - 1), st.integers(2, 1499))  # n < M: at n >= M the sample keeps input order
 def test_the_farthest_point_order_holds_every_point_and_begins_with_the_fps_sample(seed, n):
     points = np.random.default_rng(seed).uniform(-0.5, 0.5, (1500, 3))
     order = farthest_point_order(points)

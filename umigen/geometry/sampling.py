@@ -35,7 +35,8 @@ def farthest_point_indices(points: FloatArray, n: int, start: int = 0) -> I64Arr
 
 def farthest_point_order(points: FloatArray, start: int = 0) -> I64Array:
     """Indices (M,) int64: every point of ``points`` (M, 3) in farthest-point order. FPS is greedy, so
-    the first ``n`` of them are ``farthest_point_indices(points, n, start)``."""
+    the first ``n < M`` of them are ``farthest_point_indices(points, n, start)`` (which, asked for
+    ``n >= M``, returns every index in input order instead)."""
     if len(points) <= 1:
         return np.arange(len(points), dtype=np.int64)
     return _fps(points, len(points), start)
