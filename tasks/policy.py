@@ -10,9 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import multiprocessing
-import os
-import threading
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
@@ -28,6 +25,7 @@ from storage.location import absolute, storage_options
 from storage.read import DatasetRef, open_episodes, open_version
 from tasks.caching import cached, fingerprint
 from tasks.optional import require
+from tasks.processes import die_with_parent
 from tasks.progress import report
 
 PRESETS, CAMERAS, FRAMES = get_args(Preset), get_args(Camera), get_args(Frame)
@@ -140,14 +138,6 @@ def check_out_dir(config: TrainConfig) -> None:
         )
 
 
-def _exit_with_parent() -> None:
-    """In a spawned training process: end it when its parent ends (a killed flow leaves no training
-    writing checkpoints beside the one that resumes it)."""
-    parent = multiprocessing.parent_process()
-    if parent is not None:
-        threading.Thread(target=lambda: (parent.join(), os._exit(1)), daemon=True).start()
-
-
 @task(name="train", **cached(exclude=("isolated",), holds=_trained))
 def train_policy(config: TrainConfig, data: str, isolated: bool = False) -> Path:
     """Train per ``config`` (``data``: ``dataset_fingerprint(config.dataset)``, for the key) on the
@@ -159,7 +149,7 @@ def train_policy(config: TrainConfig, data: str, isolated: bool = False) -> Path
     options = storage_options(DatasetRef.parse(config.dataset).uri)
     if not isolated:
         return Path(train(config, options))
-    with ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=_exit_with_parent) as pool:
+    with ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=die_with_parent) as pool:
         return Path(pool.submit(train, config, options).result())
 
 
